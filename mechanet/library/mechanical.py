@@ -1,0 +1,179 @@
+"""Mechanical components in the mobility analogy (across = velocity, through = force).
+
+Translational quantities in m/s, N, kg; rotational in rad/s, N*m, kg*m^2.  A one-port element
+(mass, inertia, a source with its reference left out) acts against node ``0``: the inertial frame
+or the fixed housing.  Transducers (gear, lever, screw, rack) have their housing on node ``0``.
+"""
+from __future__ import annotations
+
+from math import pi
+
+from .base import Component, Param, Port
+
+T, R, M = "translational", "rotational", "mechanical"
+K_UNIT = {T: "N/m", R: "N*m/rad"}
+B_UNIT = {T: "N*s/m", R: "N*m*s/rad"}
+F_UNIT = {T: "N", R: "N*m"}
+
+
+def _inertial(pname):
+    """Mass or inertia against the inertial frame: F = m*dv/dt (C = m to ground)."""
+    def stamp(el, b):
+        v = b.v(0)
+        f = b.p(pname) * b.ddt(v)
+        b.flow(0, "0", f)
+        b.through(f)
+        b.store(b.p(pname) * v * v / 2)
+    return stamp
+
+
+def _spring(el, b):
+    # The spring force is the state (the inductor current of the analogy): df/dt = k*(va - vb).
+    v = b.v(0) - b.v(1)
+    f = b.unknown("f", differential=True)
+    b.eq(b.d(f) - b.p("k") * v)
+    b.flow(0, 1, f)
+    b.through(f)
+    b.store(f * f / (2 * b.p("k")))
+
+
+def _damper(el, b):
+    v = b.v(0) - b.v(1)
+    f = b.p("b") * v
+    b.flow(0, 1, f)
+    b.through(f)
+    b.loss(b.p("b") * v * v)
+
+
+def _coulomb(el, b):
+    f = b.unknown("f")
+    v = b.v(0) - b.v(1)
+    b.switch("friction", v, f, fc=b.p("fc"), fs=b.p("fs"))
+    b.flow(0, 1, f)
+    b.through(f)
+    b.loss(f * v)
+
+
+def _clutch(el, b):
+    f = b.unknown("f")
+    b.switch("diode", b.v(0) - b.v(1), f, vf=0, ron=0)
+    b.flow(0, 1, f)
+    b.through(f)
+
+
+def _effort_source(el, b):
+    """Force/torque source: pushes ``u`` on its node (reaction on the reference)."""
+    b.flow(1, 0, b.u())
+    b.through(b.u())
+    b.supply(b.u() * (b.v(0) - b.v(1)))
+
+
+def _flow_source(el, b, derivative=False):
+    """Velocity/speed source; ``derivative``: the waveform is a position/angle, the source
+    imposes its time derivative."""
+    f = b.unknown("f")
+    u = b.du() if derivative else b.u()
+    b.eq(b.v(0) - b.v(1) - u)
+    b.flow(1, 0, f)  # f: force the source applies on its node
+    b.through(f)
+    b.supply(f * u)
+
+
+def _position_source(el, b):
+    _flow_source(el, b, derivative=True)
+
+
+def transformer_stamp(b, p1, n1, p2, n2, n):
+    """Ideal two-port: across2 = n*across1, through1 = -n*through2 (lossless).
+
+    through2 is the through variable entering port p2 (and leaving at n2)."""
+    i2 = b.unknown("i2")
+    b.eq((b.v(p2) - b.v(n2)) - n * (b.v(p1) - b.v(n1)))
+    b.flow(p2, n2, i2)
+    b.flow(p1, n1, -n * i2)
+    b.through(-n * i2)
+    return i2
+
+
+def _gear(el, b):
+    transformer_stamp(b, 0, "0", 1, "0", b.p("ratio"))
+
+
+def _screw(el, b):
+    transformer_stamp(b, 0, "0", 1, "0", 2 * pi / b.p("lead"))
+
+
+def _rack(el, b):
+    transformer_stamp(b, 0, "0", 1, "0", 1 / b.p("radius"))
+
+
+def _etransformer(el, b):
+    transformer_stamp(b, 0, 1, 2, 3, b.p("n"))
+
+
+def _one_port(kind):
+    return (Port("n", kind), Port("ref", kind, default="0"))
+
+
+MECHANICAL = (
+    Component("mass", (Port("n", T),), (Param("m", "kg", None, 0, lo_open=True, doc="mass"),),
+              keyword="mass", analog="C = m to ground", doc="Point mass on the inertial frame.",
+              stamp=_inertial("m")),
+    Component("inertia", (Port("n", R),),
+              (Param("j", "kg*m^2", None, 0, lo_open=True, doc="moment of inertia"),),
+              keyword="inertia", analog="C = J to ground", doc="Rotor inertia.", stamp=_inertial("j")),
+    Component("spring", (Port("a", M), Port("b", M, default="0")),
+              (Param("k", K_UNIT, None, 0, lo_open=True, doc="stiffness"),),
+              keyword="spring", analog="L = 1/k",
+              doc="Linear spring; state: its force F = k*(xa - xb).", stamp=_spring),
+    Component("damper", (Port("a", M), Port("b", M, default="0")),
+              (Param("b", B_UNIT, None, 0, doc="viscous damping"),),
+              keyword="damper", analog="R = 1/b", doc="Viscous damper F = b*(va - vb).",
+              stamp=_damper),
+    Component("coulomb", (Port("a", M), Port("b", M, default="0")),
+              (Param("fc", F_UNIT, None, 0, doc="sliding (Coulomb) friction"),
+               Param("fs", F_UNIT, float("nan"), 0,
+                     doc="static (breakaway) friction; left out (nan) = fc")),
+              keyword="coulomb", analog="I = fc*sgn(v); stuck when v = 0 and |F| <= fs",
+              doc="Coulomb friction with stick-slip: slipping F = fc*sgn(va - vb); stuck while "
+                  "|F| <= fs.", stamp=_coulomb),
+    Component("clutch", (Port("a", M), Port("b", M)), (), keyword="clutch",
+              analog="ideal diode, anode = driving side a",
+              doc="Ideal one-way clutch: engaged (va = vb, F >= 0) or freewheeling (va < vb).",
+              stamp=_clutch),
+    Component("force", _one_port(T), (), keyword="force", source=True, analog="I = F",
+              doc="Force source [N] on node n (reaction on ref).", stamp=_effort_source),
+    Component("torque", _one_port(R), (), keyword="torque", source=True, analog="I = T",
+              doc="Torque source [N*m] on node n.", stamp=_effort_source),
+    Component("velocity", _one_port(T), (), keyword="velocity", source=True, analog="V = v",
+              doc="Velocity source [m/s]; F(el) is the force it applies.", stamp=_flow_source),
+    Component("speed", _one_port(R), (), keyword="speed", source=True, analog="V = w",
+              doc="Angular speed source [rad/s]; T(el) is the torque it applies.",
+              stamp=_flow_source),
+    Component("position", _one_port(T), (), keyword="position", source=True,
+              analog="V = dx/dt", doc="Displacement source [m]: imposes the velocity dx/dt.",
+              stamp=_position_source),
+    Component("angle", _one_port(R), (), keyword="angle", source=True, analog="V = dphi/dt",
+              doc="Angle source [rad]: imposes the speed dphi/dt.", stamp=_position_source),
+    Component("gear", (Port("a", R), Port("b", R)),
+              (Param("ratio", "1", None, 0, lo_open=True, doc="speed ratio wb/wa"),),
+              keyword="gear", analog="ideal transformer n = ratio",
+              doc="Ideal gear: wb = ratio*wa, Ta = ratio*Tb.", stamp=_gear),
+    Component("lever", (Port("a", T), Port("b", T)),
+              (Param("ratio", "1", None, 0, lo_open=True, doc="velocity ratio vb/va"),),
+              keyword="lever", analog="ideal transformer n = ratio",
+              doc="Ideal lever: vb = ratio*va.", stamp=_gear),
+    Component("screw", (Port("nut", T), Port("shaft", R)),
+              (Param("lead", "m", None, 0, lo_open=True, doc="lead (travel per turn)"),),
+              keyword="screw", analog="ideal transformer n = 2*pi/lead [rad/m]",
+              doc="Ideal ball screw: w = 2*pi/lead * v, F = 2*pi/lead * T.", stamp=_screw),
+    Component("rack", (Port("rack", T), Port("pinion", R)),
+              (Param("radius", "m", None, 0, lo_open=True, doc="pinion pitch radius"),),
+              keyword="rack", analog="ideal transformer n = 1/radius [rad/m]",
+              doc="Ideal rack and pinion: w = v/radius.", stamp=_rack),
+    Component("transformer", (Port("p1", "electrical"), Port("n1", "electrical"),
+                              Port("p2", "electrical"), Port("n2", "electrical")),
+              (Param("n", "1", None, 0, lo_open=True, doc="voltage ratio v2/v1"),),
+              keyword="transformer", analog="ideal transformer",
+              doc="Ideal electrical transformer: v2 = n*v1, i1 = -n*i2.", stamp=_etransformer),
+)

@@ -1,0 +1,119 @@
+"""The elaborated circuit: a flat list of components with numeric SI parameters, node domains,
+analyses and output requests.  Everything downstream (analogies, solvers, writer) reads this.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import Loc
+
+GROUND = "0"
+
+
+@dataclass
+class Waveform:
+    """A source value as a function of time.
+
+    kind: ``dc`` (args: value), ``sin`` (vo va freq td theta phase[deg]), ``pulse``
+    (v1 v2 td tr tf pw per), ``pwl`` (times/values in ``t``/``y``; ``repeat`` = ngspice ``r=``
+    time, or None), ``exp`` (v1 v2 td1 tau1 td2 tau2), ``table`` (samples from a CSV column in
+    ``t``/``y``, linear interpolation, held constant outside).
+    ``derivative``: the source supplies d/dt of the described signal (a displacement column
+    driving a velocity source).  ``dc`` is the value used by ``.op`` (SPICE: the DC value, or the
+    waveform at t = 0).
+    """
+
+    kind: str = "dc"
+    args: tuple[float, ...] = (0.0,)
+    t: np.ndarray | None = None
+    y: np.ndarray | None = None
+    repeat: float | None = None
+    derivative: bool = False
+    dc: float | None = None
+    origin: str | None = None   # text of the CSV reference for the writer, e.g. file + column
+    scale: float = 1.0
+
+    def key(self) -> tuple:
+        """Structural identity (what the compiled kernels depend on): the kind only."""
+        return (self.kind, self.derivative)
+
+
+@dataclass
+class Element:
+    """One component instance after elaboration (subcircuits flattened).
+
+    name: hierarchical name, ``X1.R2`` for an element inside instance X1.
+    kind: library component key (``resistor``, ``mass``, ``pmsg``...).
+    nodes: node names in the component's port order (``0`` is the reference node).
+    params: SI values by the component's parameter names.
+    waveform: for sources.
+    refs: names of controlling elements (F/H sources).
+    expr: behavioural expression text (B sources, E/G VALUE=).
+    """
+
+    name: str
+    kind: str
+    nodes: tuple[str, ...]
+    params: dict[str, float] = field(default_factory=dict)
+    waveform: Waveform | None = None
+    refs: tuple[str, ...] = ()
+    expr: str | None = None
+    model: str | None = None
+    loc: Loc | None = None
+    letter: str | None = None     # SPICE letter the user wrote (R, C, ...) or None for X-lines
+
+
+@dataclass
+class Analysis:
+    """``kind`` in {"tran", "op", "dc"}; ``args`` holds tstep, tstop, tstart, tmax, uic for tran,
+    and source, start, stop, step for dc."""
+
+    kind: str
+    args: dict[str, Any]
+    loc: Loc | None = None
+
+
+@dataclass
+class Measure:
+    """A ``.meas tran`` request, fields as written (see netlist docs)."""
+
+    name: str
+    func: str                 # avg rms min max pp integ find when
+    expr: str | None = None   # probe or expression measured (FIND expr / AVG expr)
+    frm: float | None = None
+    to: float | None = None
+    at: float | None = None
+    when_lhs: str | None = None
+    when_rhs: str | None = None
+    cross: str | None = None  # "rise" | "fall" | "cross"
+    cross_n: int | str = 1    # number or "last"
+    loc: Loc | None = None
+
+
+@dataclass
+class Circuit:
+    title: str = ""
+    elements: dict[str, Element] = field(default_factory=dict)
+    node_domains: dict[str, str] = field(default_factory=dict)
+    analyses: list[Analysis] = field(default_factory=list)
+    options: dict[str, Any] = field(default_factory=dict)
+    probes: list[str] = field(default_factory=list)
+    measures: list[Measure] = field(default_factory=list)
+    ic: dict[str, float] = field(default_factory=dict)        # node -> across value
+    params: dict[str, float] = field(default_factory=dict)    # top-level .param values
+    models: dict[str, dict[str, Any]] = field(default_factory=dict)
+    source: str = "<netlist>"
+
+    @property
+    def nodes(self) -> list[str]:
+        seen: dict[str, None] = {}
+        for el in self.elements.values():
+            for n in el.nodes:
+                seen.setdefault(n, None)
+        return list(seen)
+
+    def add(self, el: Element) -> None:
+        self.elements[el.name] = el
