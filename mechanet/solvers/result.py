@@ -1,0 +1,133 @@
+"""Simulation results: named signals with units, the energy report, events and statistics."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Probe aliases a user may write, by domain: SPICE's v()/i() work everywhere.
+_ACROSS_ALIASES = {"v", "vel", "w", "omega", "V"}
+_INTEGRAL_ALIASES = {"x": "pos", "pos": "pos", "ang": "ang", "theta": "ang", "phi": "ang"}
+_THROUGH_ALIASES = {"i", "f", "t", "force", "torque"}
+
+
+@dataclass
+class EnergyTerm:
+    element: str
+    kind: str        # supply | loss | store
+    label: str
+    joules: float    # integrated work / dissipation, or change of stored energy
+
+
+@dataclass
+class EnergyReport:
+    """Energy balance: supplied = dissipated + change of stored (+ switching impacts).
+
+    Every term is integrated (or evaluated at both ends, for stored energy) on its own; the
+    residual is what is left over, never used to compute a term."""
+
+    terms: list[EnergyTerm]
+    impact: float = 0.0  # energy lost in impulsive re-initialisations at switching events, J
+
+    @property
+    def supplied(self) -> float:
+        return sum(t.joules for t in self.terms if t.kind == "supply")
+
+    @property
+    def dissipated(self) -> float:
+        return sum(t.joules for t in self.terms if t.kind == "loss")
+
+    @property
+    def stored(self) -> float:
+        return sum(t.joules for t in self.terms if t.kind == "store")
+
+    @property
+    def residual(self) -> float:
+        return self.supplied - self.dissipated - self.stored - self.impact
+
+    @property
+    def relative_error(self) -> float:
+        scale = max(abs(self.supplied), self.dissipated + abs(self.stored), 1e-300)
+        return abs(self.residual) / scale
+
+    def table(self) -> str:
+        lines = [f"{'element':<24} {'term':<10} {'label':<12} {'energy [J]':>14}"]
+        for t in self.terms:
+            lines.append(f"{t.element:<24} {t.kind:<10} {t.label:<12} {t.joules:>14.6g}")
+        if self.impact:
+            lines.append(f"{'(switching impacts)':<24} {'loss':<10} {'impact':<12} "
+                         f"{self.impact:>14.6g}")
+        lines.append(f"supplied {self.supplied:.6g} J = dissipated {self.dissipated:.6g} J + "
+                     f"stored {self.stored:.6g} J + residual {self.residual:.3g} J "
+                     f"({100 * self.relative_error:.3g} %)")
+        return "\n".join(lines)
+
+
+@dataclass
+class Event:
+    time: float
+    element: str
+    before: str
+    after: str
+
+
+@dataclass
+class Result:
+    """Waveforms of one analysis.  ``result["vel(nut)"]`` returns a numpy array; names are
+    case-insensitive and SPICE's ``v(node)`` / ``i(element)`` work in every domain."""
+
+    analysis: str
+    t: np.ndarray
+    signals: dict[str, np.ndarray]
+    units: dict[str, str]
+    energy: EnergyReport | None = None
+    events: list[Event] = field(default_factory=list)
+    stats: dict[str, float] = field(default_factory=dict)
+    node_domains: dict[str, str] = field(default_factory=dict)
+    sweep: np.ndarray | None = None   # .dc: swept values (t holds them too)
+
+    def _key(self, name: str) -> str:
+        key = name.strip().lower().replace(" ", "")
+        if key in self.signals:
+            return key
+        if "(" in key and key.endswith(")"):
+            fn, arg = key[:-1].split("(", 1)
+            for cand in self.signals:
+                cfn, carg = cand[:-1].split("(", 1) if "(" in cand else (cand, "")
+                if carg != arg:
+                    continue
+                if fn in _ACROSS_ALIASES and cfn in ("v", "vel", "w"):
+                    return cand
+                if fn in _INTEGRAL_ALIASES and cfn == _INTEGRAL_ALIASES[fn]:
+                    return cand
+                if fn in _THROUGH_ALIASES and cfn in ("i", "f", "t"):
+                    return cand
+        raise KeyError(name)
+
+    def __contains__(self, name: str) -> bool:
+        try:
+            self._key(name)
+            return True
+        except KeyError:
+            return False
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name.lower() in ("time", "t"):
+            return self.t
+        return self.signals[self._key(name)]
+
+    def unit(self, name: str) -> str:
+        if name.lower() in ("time", "t"):
+            return "s"
+        return self.units[self._key(name)]
+
+    def resolve(self, name: str) -> str:
+        """Canonical signal name for a probe as the user wrote it."""
+        return self._key(name)
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.signals)
+
+    def at(self, name: str, time: float) -> float:
+        return float(np.interp(time, self.t, self[name]))
