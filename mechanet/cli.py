@@ -1,0 +1,242 @@
+"""Command line: ``mechanet run|equations|analog|export-spice|check FILE``.
+
+Exit codes: 0 ok, 1 simulation failure (no convergence, Zeno), 2 bad input (syntax, semantics,
+structure), 3 internal error (a bug: one line asking for a report; traceback with --debug).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import traceback
+import warnings
+from pathlib import Path
+
+from .errors import InputError, InputWarning, SimulationError
+
+EXIT_OK, EXIT_SIM, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+def _parse_sets(items: list[str]) -> tuple[dict[str, float], dict[str, float]]:
+    """--set name=value: top-level .param names, or runtime element parameters 'R1.r'."""
+    params, runtime = {}, {}
+    for item in items or []:
+        if "=" not in item:
+            raise InputError(f"--set expects name=value, got '{item}'")
+        name, val = item.split("=", 1)
+        from .netlist.values import read_value
+
+        try:
+            q = read_value(val.strip(), None, None, "param")
+            num = q.value if hasattr(q, "value") else float(q)
+        except InputError:
+            raise InputError(f"--set {name}: '{val}' is not a number")
+        (runtime if "." in name else params)[name.strip()] = float(num)
+    return params, runtime
+
+
+class _Progress:
+    """A one-line progress bar on stderr (only on a terminal, and not with -q)."""
+
+    def __init__(self, enabled: bool, label: str):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.label = label
+
+    def __call__(self, frac: float) -> None:
+        if self.enabled:
+            n = int(30 * frac)
+            sys.stderr.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f} %")
+            sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\r" + " " * (len(self.label) + 42) + "\r")
+            sys.stderr.flush()
+
+
+def cmd_run(args) -> int:
+    from . import api
+    from .reports.csvout import write_csv
+    from .reports.measure import evaluate, format_measures, write_json
+
+    params, runtime = _parse_sets(args.set)
+    model = api.load(args.file, params)
+    for k, v in runtime.items():
+        model.set(k, v)
+    circuit = model.circuit
+    prog = _Progress(not args.quiet, Path(args.file).name)
+    results = model.run(progress=prog)
+    prog.done()
+    out = Path(args.output) if args.output else Path(args.file).with_suffix(".csv")
+    if circuit.title and not args.quiet:
+        print(f"Circuit: {circuit.title}")
+    for k, res in enumerate(results):
+        path = out if len(results) == 1 else out.with_name(f"{out.stem}.{k + 1}.{res.analysis}"
+                                                           f"{out.suffix}")
+        probes = circuit.probes or None
+        write_csv(res, path, probes)
+        if res.analysis == "op":
+            for name in res.names:
+                print(f"{name} = {res[name][0]:.6g} {res.unit(name)}")
+        if res.analysis == "tran" and circuit.measures:
+            values = evaluate(circuit.measures, res)
+            print(format_measures(values))
+            write_json(values, path.with_suffix(".meas.json"))
+        if res.energy is not None and not args.quiet:
+            if args.energy:
+                print(res.energy.table())
+            else:
+                e = res.energy
+                print(f"energy: supplied {e.supplied:.6g} J, dissipated {e.dissipated:.6g} J, "
+                      f"stored {e.stored:+.6g} J, balance error {100 * e.relative_error:.3g} %")
+        if not args.quiet:
+            st = res.stats
+            if st:
+                print(f"{res.analysis}: {st.get('steps', 0)} steps, {st.get('rejected', 0)} "
+                      f"rejected, {st.get('events', 0)} switching events, "
+                      f"{st.get('seconds', 0):.3g} s")
+            print(f"wrote {path}")
+        if args.plot:
+            from .reports.plot import plot
+
+            ppath = Path(args.plot) if len(results) == 1 else Path(args.plot).with_name(
+                f"{Path(args.plot).stem}.{k + 1}.png")
+            plot(res, ppath, circuit.probes or None)
+            if not args.quiet:
+                print(f"wrote {ppath}")
+    return EXIT_OK
+
+
+def cmd_equations(args) -> int:
+    from . import api
+    from .solvers import structure
+    from .solvers.mna import assemble, format_equations
+
+    circuit = api.parse(args.file)
+    structure.check(circuit)
+    system = assemble(circuit, structure.fixed_nodes(circuit))
+    print(format_equations(system, latex=args.latex))
+    return EXIT_OK
+
+
+def cmd_analog(args) -> int:
+    from . import api
+    from .analogies.mobility import ELECTRICAL_ON_MECHANICAL, MOBILITY
+    from .library import get
+
+    circuit = api.parse(args.file)
+    print(f"{'element':<16} {'mechanical':<14} {'value':<26} {'analog':<10} {'analog value'}")
+    for el in circuit.elements.values():
+        comp = get(el.kind)
+        dom = circuit.node_domains.get(next((n for n in el.nodes if n != "0"), "0"),
+                                       "electrical")
+        a = MOBILITY.get(el.kind)
+        if a is not None:
+            if a.quantity in el.params or a.quantity.lower() in el.params:
+                q = el.params.get(a.quantity, el.params.get(a.quantity.lower()))
+                p = comp.param(a.quantity)
+                unit = p.unit_text(dom) if p else ""
+                val = f"{a.quantity} = {q:.6g} {unit}"
+                av = f"{a.electrical} = {(1 / q if a.invert else q):.6g}"
+            else:
+                val = "(waveform)" if comp.source else "-"
+                av = a.relation
+            print(f"{el.name:<16} {el.kind:<14} {val:<26} {a.electrical:<10} {av}")
+        elif el.letter and dom != "electrical":
+            reading = ELECTRICAL_ON_MECHANICAL.get((el.letter.upper(), dom), dom)
+            vals = ", ".join(f"{k} = {v:.6g}" for k, v in el.params.items())
+            print(f"{el.name:<16} {reading:<14} {vals:<26} {el.letter:<10} (written as analog)")
+    return EXIT_OK
+
+
+def cmd_export(args) -> int:
+    from . import api
+    from .reports.spice_export import export_spice
+
+    text = export_spice(api.parse(args.file))
+    if args.output:
+        Path(args.output).write_text(text)
+    else:
+        sys.stdout.write(text)
+    return EXIT_OK
+
+
+def cmd_check(args) -> int:
+    from . import api
+
+    api.load(args.file)
+    if not args.quiet:
+        print(f"{args.file}: ok")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="mechanet", description=__doc__.splitlines()[0])
+    ap.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="run the netlist's analyses (like ngspice -b)")
+    p.add_argument("file")
+    p.add_argument("-o", "--output", help="CSV file for the waveforms (default FILE.csv)")
+    p.add_argument("--plot", help="PNG file for a plot of the probes")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a .param (NAME) or an element parameter (R1.r)")
+    p.add_argument("--energy", action="store_true", help="print the per-component energy table")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("equations", help="print the DAE built from the netlist")
+    p.add_argument("file")
+    p.add_argument("--latex", action="store_true")
+    p.set_defaults(func=cmd_equations)
+    p = sub.add_parser("analog", help="print each mechanical element beside its analog")
+    p.add_argument("file")
+    p.set_defaults(func=cmd_analog)
+    p = sub.add_parser("export-spice", help="write an ngspice netlist of the circuit")
+    p.add_argument("file")
+    p.add_argument("-o", "--output")
+    p.set_defaults(func=cmd_export)
+    p = sub.add_parser("check", help="parse, elaborate, check structure and compile")
+    p.add_argument("file")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_check)
+    return ap
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    text = str(message) if isinstance(message, InputWarning) else f"warning: {message}"
+    sys.stderr.write(text + "\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:
+        return EXIT_INPUT if e.code else EXIT_OK
+    old = warnings.showwarning
+    warnings.showwarning = _show_warning
+    try:
+        if hasattr(args, "file") and not Path(args.file).exists():
+            raise InputError(f"no such file: {args.file}")
+        return args.func(args)
+    except InputError as e:
+        sys.stderr.write(str(e) + "\n")
+        return EXIT_INPUT
+    except SimulationError as e:
+        sys.stderr.write(str(e) + "\n")
+        return EXIT_SIM
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        return EXIT_SIM
+    except Exception as e:  # noqa: BLE001 - the one place that turns bugs into exit code 3
+        if args.debug:
+            traceback.print_exc()
+        sys.stderr.write(f"internal error: {type(e).__name__}: {e} -- this is a bug in mechanet; "
+                         "please report it with the netlist (rerun with --debug for the "
+                         "traceback)\n")
+        return EXIT_INTERNAL
+    finally:
+        warnings.showwarning = old
+
+
+if __name__ == "__main__":
+    sys.exit(main())
