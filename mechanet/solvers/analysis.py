@@ -170,9 +170,8 @@ class Model:
 
     def _result(self, kind: str, T: np.ndarray, X: np.ndarray, stats: dict,
                 U: np.ndarray | None = None, DX: np.ndarray | None = None) -> Result:
-        src = Stepper(self.system, self.kernels, self.values).src
         if U is None:
-            U = np.array([src(t) for t in T]).T if src.ns else np.zeros((0, len(T)))
+            U = _source_matrix(self.system, self.kernels, T)
         if DX is None:
             DX = np.zeros_like(X)
         vals = self.kernels.outputs(X, DX, T, U, self.values)
@@ -203,6 +202,19 @@ class Model:
             energy = EnergyReport(_merge(terms))
         return Result(kind, T, signals, units, energy=energy, stats=stats,
                       node_domains=dict(self.circuit.node_domains))
+
+
+def _source_matrix(system: System, kernels, T: np.ndarray) -> np.ndarray:
+    """Source values and derivatives at every time point, shape (3*ns, len(T))."""
+    from .kernels_common import encode_waveforms
+
+    ns = len(system.sources)
+    U = np.zeros((len(T), 3 * ns))
+    if ns:
+        wf = encode_waveforms([s.waveform for s in system.sources])
+        for j, t in enumerate(T):
+            kernels.sources(float(t), *wf, U[j])
+    return U.T
 
 
 def _merge(terms: list[EnergyTerm]) -> list[EnergyTerm]:

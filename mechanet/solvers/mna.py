@@ -88,6 +88,7 @@ class System:
     energy: list[EnergyTerm]
     node_index: dict[str, int]
     structural: dict[str, float] = field(default_factory=dict)
+    integrators: list[tuple[int, int]] = field(default_factory=list)  # (unknown, row)
 
     @property
     def n(self) -> int:
@@ -131,6 +132,14 @@ class Builder:
 
     def unknown(self, tag: str, differential: bool = False) -> sp.Symbol:
         return self._a.new_unknown(f"{self.el.name}.{tag}")
+
+    def integrator(self, tag: str, rate) -> sp.Symbol:
+        """A kinematic state x with dx/dt = rate (rotor angle, position).  It has no DC
+        operating point of its own: .op keeps it at its initial value."""
+        x = self._a.new_unknown(f"{self.el.name}.{tag}")
+        row = self.eq(self.d(x) - rate)
+        self._a.integrators.append((self._a.x.index(x), row))  # row: index in eqs
+        return x
 
     def internal_node(self, tag: str) -> str:
         name = f"{self.el.name}#{tag}"
@@ -240,6 +249,7 @@ class _Assembly:
         self.throughs: dict[str, sp.Expr] = {}
         self.refs: dict[str, sp.Symbol] = {}
         self.internal_domains: dict[str, str] = {}
+        self.integrators: list[tuple[int, int]] = []
         for node in circuit.nodes:
             if node != GROUND:
                 self.across(node, create=True)
@@ -363,6 +373,8 @@ def assemble(circuit: Circuit, fixed_nodes: dict[str, sp.Expr] | None = None) ->
             raise InputError(f"element '{name}' has no through variable to control a source")
         subs[sym] = asm.throughs[key]
     eqs = [e.subs(subs) if subs else e for e in asm.kcl + asm.eqs]
+    for w in asm.switches:
+        w.row += len(asm.kcl)
     n = len(asm.x)
     if len(eqs) != n:
         raise StructuralError(f"{len(eqs)} equations for {n} unknowns (internal inconsistency)")
@@ -398,7 +410,8 @@ def assemble(circuit: Circuit, fixed_nodes: dict[str, sp.Expr] | None = None) ->
               for t in asm.energy]
     return System(circuit, asm.x, dx, asm.names, asm.units, M, f, asm.params, asm.param_keys,
                   asm.param_values, list(asm.sources.values()), asm.switches, asm.s, asm.sig,
-                  outputs, energy, dict(asm.node_index), asm.structural)
+                  outputs, energy, dict(asm.node_index), asm.structural,
+                  [(var, len(asm.kcl) + row) for var, row in asm.integrators])
 
 
 def format_equations(system: System, latex: bool = False) -> str:

@@ -24,6 +24,7 @@ import numpy as np
 from ..errors import SimulationError, StructuralError
 from .compile import Kernels
 from .mna import System
+from .kernels_common import encode_waveforms
 from .waveforms import breakpoints, dc_value, value
 
 
@@ -94,6 +95,10 @@ class Stepper:
         self.swbuf = np.zeros((max(self.nsw, 1), 6))
         self.newton_iters = 0
         self.node_rows = np.array([i for i in system.node_index.values()], dtype=int)
+        xpos = {sym: k for k, sym in enumerate(system.x)}
+        self.sw_i = np.array([xpos[w.i] for w in system.switches], dtype=int)
+        self.sw_diode = np.array([w.kind == "diode" for w in system.switches], dtype=bool)
+        self._vscale = np.zeros(self.nsw)
 
     # -- residuals ----------------------------------------------------------------------------
     def weights(self, x: np.ndarray) -> np.ndarray:
@@ -117,6 +122,12 @@ class Stepper:
             if gmin:
                 G[self.node_rows] += gmin * x[self.node_rows]
                 JG[self.node_rows, self.node_rows] += gmin
+            if a0 == 0.0:
+                # Operating point: kinematic integrators (angles) keep their initial value.
+                for var, row in self.sys.integrators:
+                    G[row] = x[var] - x0[var]
+                    JG[row, :] = 0.0
+                    JG[row, var] = 1.0
             self.newton_iters += 1
             try:
                 dx = np.linalg.solve(JG, -G)
@@ -140,12 +151,9 @@ class Stepper:
 
     def guard_tol(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tolerances on each switch's across (v) and through (i) values."""
-        tv = np.empty(self.nsw)
-        ti = np.empty(self.nsw)
-        for k, w in enumerate(self.sys.switches):
-            iv = self.sys.x.index(w.i)
-            ti[k] = 1e3 * self.abstol + 1e-7 * max(self.scale[iv], abs(x[iv]))
-            tv[k] = 1e3 * self.abstol + 1e-7 * self._vscale[k]
+        iv = self.sw_i
+        ti = 1e3 * self.abstol + 1e-7 * np.maximum(self.scale[iv], np.abs(x[iv]))
+        tv = 1e3 * self.abstol + 1e-7 * self._vscale
         return tv, ti
 
     def guards(self, x: np.ndarray, t: float, u: np.ndarray, s: np.ndarray,
@@ -172,11 +180,14 @@ def _mode_text(kind: str, s: float, sig: float) -> str:
 
 
 class Transient:
-    """One transient run; ``run()`` returns (t, X, modes, events, stats)."""
+    """One transient run; ``run()`` returns (t, X, DX, modes, stats)."""
+
+    CHUNK = 20000   # output points per buffer
 
     def __init__(self, system: System, kernels: Kernels, params: np.ndarray, opts: TranOptions,
                  x0: np.ndarray | None = None, progress: Callable[[float], None] | None = None):
         self.sys = system
+        self.k = kernels
         self.opts = opts
         self.st = Stepper(system, kernels, params, opts.reltol, opts.abstol)
         self.progress = progress
@@ -184,53 +195,60 @@ class Transient:
         n = self.st.nsw
         self.s = np.zeros(n)
         self.sig = np.zeros(n)
-        self.st._vscale = np.zeros(n)
         self.events: list[tuple[float, str, str, str]] = []
         self.impact = 0.0
+        self.stats = np.zeros(3, dtype=np.int64)  # steps, rejected, newton iterations
+        self.wf = encode_waveforms([src.waveform for src in system.sources])
+        self._f = np.zeros(self.st.n)
+        self._J = np.zeros((self.st.n, self.st.n))
+        self._w = np.zeros(self.st.n)
+        self._u = np.zeros(3 * len(system.sources))
+        self._g = np.zeros(max(n, 1))
+        self._swbuf = np.zeros((max(n, 1), 6))
+
+    # -- kernels ------------------------------------------------------------------------------
+    def _src(self, t: float) -> np.ndarray:
+        u = np.zeros(3 * len(self.sys.sources))
+        self.k.sources(t, *self.wf, u)
+        return u
+
+    def _bad(self, x, t, u, s, sig) -> list[int]:
+        st = self.st
+        if not st.nsw:
+            return []
+        self.k.margins(x, t, u, st.p, s, sig, st.sw_i, st.sw_diode, st.scale, st._vscale,
+                       st.abstol, self._swbuf, self._g)
+        return [int(k) for k in np.flatnonzero(self._g[:st.nsw] < 0.0)]
+
+    def _tiny_step(self, x, t, s, sig, h):
+        st = self.st
+        u = self._src(t + h)
+        x1 = x.copy()
+        ok = self.k.newton(x1, -x / h, 1.0 / h, t + h, u, st.p, s, sig, st.M, st.scale,
+                           st.reltol, st.abstol, self._f, self._J, self._w, 30, self.stats)
+        self.last_dx = (x1 - x) / h
+        return x1, ok, u
 
     # -- mode selection -----------------------------------------------------------------------
-    def _violations(self, x, t, u, s, sig) -> list[int]:
-        st = self.st
-        sv = st.switch_values(x, t, u)
-        tv, ti = st.guard_tol(x)
-        out = []
-        for k, w in enumerate(self.sys.switches):
-            v, i, vf, ron, fc, fs = sv[k]
-            if w.kind == "diode":
-                bad = (i < -ti[k]) if s[k] == 1 else (v - vf > tv[k])
-            else:
-                bad = (abs(i) > fs + ti[k]) if s[k] == 1 else (v * sig[k] < -tv[k])
-            if bad:
-                out.append(k)
-        return out
-
     def _flip(self, k, x, t, u, s, sig) -> None:
         w = self.sys.switches[k]
         if w.kind == "diode":
             s[k] = 1 - s[k]
             return
         sv = self.st.switch_values(x, t, u)
-        v, i = sv[k, 0], sv[k, 1]
-        if s[k] == 1:   # stuck -> slip in the direction the rest of the circuit pushes
+        i = sv[k, 1]
+        if s[k] == 1:   # stuck -> slip in the direction the rest of the system pushes
             s[k] = 0
             sig[k] = 1.0 if i > 0 else -1.0
         else:           # slipping and the relative velocity reversed -> stick
             s[k] = 1
             sig[k] = 0.0
 
-    def _tiny_step(self, x, t, s, sig, h):
-        u = self.st.src(t + h)
-        a0 = 1.0 / h
-        x1, ok = self.st.solve_step(x, -x / h, a0, t + h, u, s, sig)
-        self.last_dx = (x1 - x) / h
-        return x1, ok, u
-
     def select_mode(self, x, t, triggered: list[int]):
         """Choose a consistent mode at time t from state x; returns (x_new, t_new)."""
-        st = self.st
         h = self._h_tiny
         s, sig = self.s.copy(), self.sig.copy()
-        u = st.src(t)
+        u = self._src(t)
         for k in triggered:
             self._flip(k, x, t, u, s, sig)
         seen = {(tuple(s), tuple(sig))}
@@ -239,9 +257,9 @@ class Transient:
             x1, ok, u1 = self._tiny_step(x, t, s, sig, h)
             if not ok:
                 break
-            viol = self._violations(x1, t + h, u1, s, sig)
+            viol = self._bad(x1, t + h, u1, s, sig)
             if not viol:
-                return self._commit(s, sig, x, x1, t, h)
+                return self._commit(s, sig, x1, t, h)
             for k in viol:
                 self._flip(k, x1, t + h, u1, s, sig)
                 involved.add(k)
@@ -249,7 +267,7 @@ class Transient:
             if key in seen:
                 break
             seen.add(key)
-        # Enumerate the modes of the involved switches (bounded), keep the consistent one.
+        # Enumerate the modes of the involved switches (bounded), keep a consistent one.
         inv = sorted(involved)
         if len(inv) <= 10:
             choices = []
@@ -263,12 +281,12 @@ class Transient:
                 for k, (a, b) in zip(inv, combo):
                     s2[k], sig2[k] = a, b
                 x1, ok, u1 = self._tiny_step(x, t, s2, sig2, h)
-                if ok and not self._violations(x1, t + h, u1, s2, sig2):
-                    return self._commit(s2, sig2, x, x1, t, h)
+                if ok and not self._bad(x1, t + h, u1, s2, sig2):
+                    return self._commit(s2, sig2, x1, t, h)
         names = ", ".join(self.sys.switches[k].name for k in inv)
         raise SimulationError(f"no consistent mode for switched elements {names}", t)
 
-    def _commit(self, s, sig, x, x1, t, h):
+    def _commit(self, s, sig, x1, t, h):
         for k, w in enumerate(self.sys.switches):
             if s[k] != self.s[k] or sig[k] != self.sig[k]:
                 self.events.append((t, w.name, _mode_text(w.kind, self.s[k], self.sig[k]),
@@ -279,8 +297,7 @@ class Transient:
     # -- initial state ------------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
         st = self.st
-        n = st.n
-        x = np.zeros(n) if self.x0 is None else self.x0.copy()
+        x = np.zeros(st.n) if self.x0 is None else self.x0.copy()
         # Initial modes: diodes off, friction stuck (the consistent choice at rest).
         for k, w in enumerate(self.sys.switches):
             self.s[k] = 0.0 if w.kind == "diode" else 1.0
@@ -288,6 +305,17 @@ class Transient:
         if not self.opts.uic and self.x0 is None:
             x = operating_point_state(st, self.opts.tstart, u, self.s, self.sig)
         return x
+
+    def _update_vscale(self, x, t):
+        st = self.st
+        if st.nsw:
+            sv = st.switch_values(x, t, st.src(t))
+            node_scale = np.max(st.scale[st.node_rows]) if len(st.node_rows) else 0.0
+            st._vscale = np.maximum(np.maximum(st._vscale, np.abs(sv[:st.nsw, 0])), node_scale)
+
+    def _stored(self, x, t) -> float:
+        fn = getattr(self, "stored_fn", None)
+        return 0.0 if fn is None else fn(x, t)
 
     # -- main loop ----------------------------------------------------------------------------
     def run(self):
@@ -298,219 +326,87 @@ class Transient:
         if not span > 0:
             raise SimulationError("tstop must be greater than tstart")
         hmax = o.tmax if o.tmax > 0 else span / 50.0
-        if o.tstep > 0:
-            hmax = min(hmax, max(o.tstep, span / 50.0)) if o.tmax <= 0 else hmax
         hmin = o.hmin if o.hmin > 0 else span * 1e-14
         self._h_tiny = max(span * 1e-10, 1e-13)
-        bps = deque(b for b in st.src.breakpoints(tstop) if b > t0)
+        bps = np.array([b for b in st.src.breakpoints(tstop) if b > t0] or [2 * tstop + 1.0])
         x = self.initial_state()
         st.scale = np.abs(x)
-        T, X, DX = [t0], [x.copy()], [None]
-        # Initial mode selection from the initial state (a tiny step re-initialises it).
-        u = st.src(t0)
+        T, X, DX = [np.array([t0])], [x[None, :].copy()], [None]
         t = t0
         if st.nsw:
-            x, t = self.select_mode(x, t, self._violations(x, t0, u, self.s, self.sig))
-            T.append(t)
-            X.append(x.copy())
-            DX.append(self.last_dx.copy())
+            x, t = self.select_mode(x, t, self._bad(x, t0, self._src(t0), self.s, self.sig))
+            T.append(np.array([t]))
+            X.append(x[None, :].copy())
+            DX.append(self.last_dx[None, :].copy())
         self._update_vscale(x, t)
         modes = [self.s.copy() for _ in T]
-        h = min(hmax, span * 1e-6 if o.tstep <= 0 else o.tstep * 1e-2)
-        order = 1
-        x_prev, h_prev = None, None
-        nsteps = nrej = 0
+        h0 = min(hmax, span * 1e-6 if o.tstep <= 0 else o.tstep * 1e-2)
+        state = np.array([t, h0, 0.0, 1.0, hmax, hmin, self._h_tiny, 0.0, 0.0])
+        xp = x.copy()
+        bufT = np.zeros(self.CHUNK)
+        bufX = np.zeros((self.CHUNK, st.n))
+        bufD = np.zeros((self.CHUNK, st.n))
         recent = deque(maxlen=o.zeno_events)
-        tick = _time.monotonic()
-        while t < tstop - hmin:
-            if nsteps + nrej > o.max_steps:
+        nchunks = 50 if self.progress else 1
+        t_goal = t0 + span / nchunks
+        mode_log = []
+        while True:
+            state[7] = 0
+            code = self.k.advance(x, xp, state, min(t_goal, tstop), st.p, self.s, self.sig,
+                                  st.M, st.diff, st.scale, st._vscale, st.reltol, st.abstol,
+                                  *self.wf, bps, st.sw_i, st.sw_diode, bufT, bufX, bufD,
+                                  self.stats)
+            nrec = int(state[7])
+            if nrec:
+                T.append(bufT[:nrec].copy())
+                X.append(bufX[:nrec].copy())
+                DX.append(bufD[:nrec].copy())
+                mode_log.append((self.s.copy(), nrec))
+            t = state[0]
+            if self.stats[0] + self.stats[1] > o.max_steps:
                 raise SimulationError(f"more than {o.max_steps} steps", t)
-            while bps and bps[0] <= t + hmin:
-                bps.popleft()
-            h = min(h, hmax, tstop - t)
-            hit_bp = False
-            if bps and t + h >= bps[0] - hmin:
-                h = bps[0] - t
-                hit_bp = True
-            x_new, err, ok = self._step(x, x_prev, t, h, h_prev, order)
-            if not ok or err > 1.0:
-                nrej += 1
-                h *= 0.25 if not ok else max(0.2, 0.9 * err ** (-1.0 / (order + 1)))
-                if h < hmin:
+            if code == 3:
+                raise SimulationError("time step too small", t)
+            if code == 4:
+                raise SimulationError("Newton iteration did not converge", t)
+            if code == 1:
+                trig = self._bad(x, t, self._src(t), self.s, self.sig)
+                e_before = self._stored(x, t)
+                x_new, t_new = self.select_mode(x, t, trig)
+                self.impact += e_before - self._stored(x_new, t_new)
+                x[:] = x_new
+                T.append(np.array([t_new]))
+                X.append(x[None, :].copy())
+                DX.append(self.last_dx[None, :].copy())
+                mode_log.append((self.s.copy(), 1))
+                for _ in trig:
+                    recent.append(t_new)
+                if len(recent) == recent.maxlen and recent[-1] - recent[0] < max(
+                        1e-9 * span, 100 * self._h_tiny):
+                    names = sorted({e[1] for e in self.events[-len(recent):]})
                     raise SimulationError(
-                        "time step too small" + ("" if ok else " (Newton did not converge)"), t)
+                        f"Zeno/chatter: {len(recent)} switchings within "
+                        f"{recent[-1] - recent[0]:.3g} s (elements {', '.join(names)})", t)
+                state[0] = t_new
+                state[1] = max(min(state[1], hmax) * 0.5, 10 * self._h_tiny)
+                state[2] = 0.0
+                state[3] = 1.0
+                self._update_vscale(x, t_new)
                 continue
-            # Event detection on the accepted step.
-            if st.nsw:
-                u_new = st.src(t + h)
-                g_new = st.guards(x_new, t + h, u_new, self.s, self.sig)
-                viol = self._violations(x_new, t + h, u_new, self.s, self.sig)
-                if viol:
-                    x_e, t_e, trig = self._locate(x, x_prev, t, h, h_prev, order, viol)
-                    T.append(t_e)
-                    X.append(x_e.copy())
-                    DX.append(self.last_dx.copy())
-                    modes.append(self.s.copy())
-                    e_before = self._stored(x_e, t_e)
-                    x, t = self.select_mode(x_e, t_e, trig)
-                    self.impact += e_before - self._stored(x, t)
-                    T.append(t)
-                    X.append(x.copy())
-                    DX.append(self.last_dx.copy())
-                    modes.append(self.s.copy())
-                    for k in trig:
-                        recent.append(t)
-                    if len(recent) == recent.maxlen and recent[-1] - recent[0] < max(
-                            1e-9 * span, 100 * self._h_tiny):
-                        names = sorted({e[1] for e in self.events[-len(recent):]})
-                        raise SimulationError(
-                            f"Zeno/chatter: {len(recent)} switchings within "
-                            f"{recent[-1] - recent[0]:.3g} s (elements {', '.join(names)})", t)
-                    x_prev, h_prev, order = None, None, 1
-                    h = max(min(h, hmax) * 0.5, 10 * self._h_tiny)
-                    nsteps += 1
-                    self._update_vscale(x, t)
-                    continue
-            nsteps += 1
-            dx_new = self.last_dx.copy()
-            x_prev, h_prev = x, h
-            x, t = x_new, t + h
-            st.scale = np.maximum(st.scale, np.abs(x))
-            T.append(t)
-            X.append(x.copy())
-            DX.append(dx_new)
-            modes.append(self.s.copy())
-            if hit_bp:
-                order = 1
-                x_prev, h_prev = None, None
-            else:
-                order = min(o.maxord, 2)
-            fac = 2.0 if err < 1e-12 else min(2.0, max(0.5, 0.9 * err ** (-1.0 / (order + 1))))
-            h = h * fac
-            if self.progress and _time.monotonic() - tick > 0.2:
-                self.progress((t - t0) / span)
-                tick = _time.monotonic()
-        stats = {"steps": nsteps, "rejected": nrej, "events": len(self.events),
-                 "newton": st.newton_iters}
-        if len(DX) > 1 and DX[0] is None:
-            DX[0] = DX[1]
-        elif DX[0] is None:
-            DX[0] = np.zeros(st.n)
-        return np.array(T), np.array(X).T, np.array(DX).T, np.array(modes).T, stats
-
-    def _update_vscale(self, x, t):
-        if self.st.nsw:
-            sv = self.st.switch_values(x, t, self.st.src(t))
-            self.st._vscale = np.maximum(self.st._vscale, np.abs(sv[:, 0]))
-            vs = self.st._vscale
-            # A switch's across scale: at least the largest across variable seen (so that a
-            # switch that never conducted still has a meaningful tolerance).
-            node_scale = np.max(self.st.scale[self.st.node_rows]) if len(
-                self.st.node_rows) else 0.0
-            self.st._vscale = np.maximum(vs, node_scale)
-
-    def _stored(self, x, t) -> float:
-        # Stored energy from the vectorised outputs (only used around re-initialisations).
-        return 0.0 if not hasattr(self, "stored_fn") else self.stored_fn(x, t)
-
-    def _coeffs(self, h, h_prev, order):
-        if order == 1 or h_prev is None:
-            return 1.0 / h, None
-        rho = h / h_prev
-        a0 = (1 + 2 * rho) / ((1 + rho) * h)
-        a1 = -(1 + rho) / h
-        a2 = rho * rho / ((1 + rho) * h)
-        return a0, (a1, a2)
-
-    def _step(self, x, x_prev, t, h, h_prev, order):
-        st = self.st
-        if order == 2 and x_prev is not None:
-            a0, (a1, a2) = self._coeffs(h, h_prev, 2)
-            hist = a1 * x + a2 * x_prev
-            # quadratic-free predictor: linear extrapolation (error ~ h^2), corrector BDF2.
-            pred = x + (x - x_prev) * (h / h_prev)
-        else:
-            a0 = 1.0 / h
-            hist = -x / h
-            pred = x if x_prev is None else x + (x - x_prev) * (h / h_prev)
-            order = 1
-        u = st.src(t + h)
-        x_new, ok = st.solve_step(pred, hist, a0, t + h, u, self.s, self.sig)
-        self.last_dx = a0 * x_new + hist
-        if not ok:
-            return x_new, np.inf, False
-        w = st.weights(np.maximum(np.abs(x), np.abs(x_new)))[st.diff]
-        d = (x_new - pred)[st.diff]
-        if x_prev is None:
-            # First step after a restart: no history for a predictor; estimate the BE error
-            # from the change of the derivative proxy (bounded, conservative).
-            err = 0.5 * np.max(np.abs(x_new - x)[st.diff] * w) if d.size else 0.0
-            err = min(err, 0.9) if h <= 10 * self._h_tiny else err
-            return x_new, err, True
-        if order == 1:
-            c = 0.5 * h / (h + h_prev)
-        else:
-            c = (h / (h + h_prev)) * (h / (2 * h + h_prev))
-        err = float(np.max(np.abs(d) * w) * c) if d.size else 0.0
-        return x_new, err / 1.0, True
-
-    def _locate(self, x, x_prev, t, h, h_prev, order, viol):
-        """Find the earliest guard crossing in (t, t+h]; redo the step to land on it."""
-        st = self.st
-        u0 = st.src(t)
-        g0 = st.guards(x, t, u0, self.s, self.sig)
-        lo, hi = 0.0, h
-        x_hi, _, _ = self._step(x, x_prev, t, h, h_prev, order)
-        for _ in range(60):
-            u_hi = st.src(t + hi)
-            g_hi = st.guards(x_hi, t + hi, u_hi, self.s, self.sig)
-            viol_hi = self._violations(x_hi, t + hi, u_hi, self.s, self.sig)
-            if not viol_hi:
-                lo = hi
-                break
-            # Secant estimate of the earliest crossing among violated guards.
-            cand = []
-            for k in viol_hi:
-                a, b = g0[k], g_hi[k]
-                if a > b:
-                    cand.append(hi * a / (a - b))
-                else:
-                    cand.append(0.5 * hi)
-            new = max(min(cand), 1e-3 * hi)
-            if hi - new < max(1e-9 * h, 2 * self._h_tiny):
-                break
-            if new >= hi * 0.999:
-                new = 0.5 * hi
-            x_try, _, ok = self._step(x, x_prev, t, new, h_prev, order)
-            u_t = st.src(t + new)
-            if ok and not self._violations(x_try, t + new, u_t, self.s, self.sig):
-                lo = new
-                # crossing is in (new, hi]: keep hi, tighten with bisection-secant
-                gl = st.guards(x_try, t + new, u_t, self.s, self.sig)
-                g0_local = gl
-                for _ in range(40):
-                    if hi - lo < max(1e-9 * h, 2 * self._h_tiny):
-                        break
-                    cand = []
-                    for k in viol_hi:
-                        a, b = g0_local[k], g_hi[k]
-                        cand.append(lo + (hi - lo) * a / (a - b) if a > b else 0.5 * (lo + hi))
-                    mid = min(max(min(cand), lo + 0.05 * (hi - lo)), hi - 0.05 * (hi - lo))
-                    x_m, _, ok = self._step(x, x_prev, t, mid, h_prev, order)
-                    u_m = st.src(t + mid)
-                    vm = self._violations(x_m, t + mid, u_m, self.s, self.sig)
-                    if ok and not vm:
-                        lo, g0_local = mid, st.guards(x_m, t + mid, u_m, self.s, self.sig)
-                    else:
-                        hi, x_hi = mid, x_m
-                        g_hi = st.guards(x_m, t + mid, u_m, self.s, self.sig)
-                        viol_hi = vm or viol_hi
-                break
-            hi, x_hi = new, x_try
-        x_e, _, _ = self._step(x, x_prev, t, hi, h_prev, order)
-        u_e = st.src(t + hi)
-        trig = self._violations(x_e, t + hi, u_e, self.s, self.sig) or viol
-        return x_e, t + hi, trig
+            if code == 0:
+                if t >= tstop - hmin:
+                    break
+                if self.progress:
+                    self.progress((t - t0) / span)
+                t_goal = min(t_goal + span / nchunks, tstop)
+        if DX[0] is None:
+            DX[0] = DX[1][:1] if len(DX) > 1 else np.zeros((1, st.n))
+        Tarr = np.concatenate(T)
+        Xarr = np.concatenate(X).T
+        DXarr = np.concatenate(DX).T
+        stats = {"steps": int(self.stats[0]), "rejected": int(self.stats[1]),
+                 "events": len(self.events), "newton": int(self.stats[2])}
+        return Tarr, Xarr, DXarr, mode_log, stats
 
 
 def operating_point_state(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,

@@ -1,0 +1,303 @@
+"""Template of the per-system integration kernels (appended to each generated kernel module,
+where ``rhs``, ``jac`` and ``sw`` are defined).  numba-compatible Python: see kernels_common."""
+
+TEMPLATE = r'''
+
+@njit
+def weights(x, scale, reltol, abstol, w):
+    for i in range(x.shape[0]):
+        a = abs(x[i])
+        if scale[i] > a:
+            a = scale[i]
+        w[i] = 1.0 / (abstol + reltol * a)
+
+
+@njit
+def newton(x, hist, a0, t, u, p, s, sig, M, scale, reltol, abstol, f, J, w, maxit, stats):
+    """Newton on M*(a0*x + hist) = f(x, t); x is updated in place.  Returns True if converged."""
+    n = x.shape[0]
+    G = np.empty(n)
+    A = np.empty((n, n))
+    weights(x, scale, reltol, abstol, w)
+    for it in range(maxit):
+        f[:] = 0.0
+        J[:, :] = 0.0
+        rhs(x, t, u, p, s, sig, f)
+        jac(x, t, u, p, s, sig, J)
+        for i in range(n):
+            acc = -f[i]
+            for j in range(n):
+                m = M[i, j]
+                if m != 0.0:
+                    acc += m * (a0 * x[j] + hist[j])
+                A[i, j] = a0 * m - J[i, j]
+            G[i] = -acc
+        stats[2] += 1
+        ok = True
+        try:
+            dx = np.linalg.solve(A, G)
+        except Exception:
+            ok = False
+            dx = G
+        if not ok:
+            return False
+        big = 0.0
+        for i in range(n):
+            if not np.isfinite(dx[i]):
+                return False
+            v = abs(dx[i]) * w[i]
+            if v > big:
+                big = v
+        fac = 1.0
+        if big > 1e12:
+            fac = 1e12 / big
+        for i in range(n):
+            x[i] += fac * dx[i]
+        weights(x, scale, reltol, abstol, w)
+        conv = 0.0
+        for i in range(n):
+            v = abs(dx[i]) * fac * w[i]
+            if v > conv:
+                conv = v
+        if conv < 1e-2:
+            return True
+    return False
+
+
+@njit
+def margins(x, t, u, p, s, sig, sw_i, sw_diode, scale, vscale, abstol, swbuf, g):
+    """Per switch: >= 0 while its mode is consistent (tolerances included)."""
+    sw(x, t, u, p, swbuf)
+    nsw = sw_i.shape[0]
+    bad = 0
+    for k in range(nsw):
+        v = swbuf[k, 0]
+        i = swbuf[k, 1]
+        vf = swbuf[k, 2]
+        fs = swbuf[k, 5]
+        si = scale[sw_i[k]]
+        if abs(x[sw_i[k]]) > si:
+            si = abs(x[sw_i[k]])
+        ti = 1e3 * abstol + 1e-7 * si
+        tv = 1e3 * abstol + 1e-7 * vscale[k]
+        if sw_diode[k]:
+            if s[k] == 1.0:
+                g[k] = i + ti
+            else:
+                g[k] = tv - (v - vf)
+        else:
+            if s[k] == 1.0:
+                g[k] = fs + ti - abs(i)
+            else:
+                g[k] = v * sig[k] + tv
+        if g[k] < 0.0:
+            bad += 1
+    return bad
+
+
+@njit
+def bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol, f, J, w,
+             diff, xn, dxn, stats):
+    """One BDF step of size h from (t, x) (x_prev = xp, previous step hp).  Result in xn, its
+    derivative estimate in dxn.  Returns (ok, err) with err the weighted LTE estimate."""
+    n = x.shape[0]
+    hist = np.empty(n)
+    if order == 2:
+        rho = h / hp
+        a0 = (1 + 2 * rho) / ((1 + rho) * h)
+        a1 = -(1 + rho) / h
+        a2 = rho * rho / ((1 + rho) * h)
+        for i in range(n):
+            hist[i] = a1 * x[i] + a2 * xp[i]
+            xn[i] = x[i] + (x[i] - xp[i]) * (h / hp)
+    else:
+        a0 = 1.0 / h
+        for i in range(n):
+            hist[i] = -x[i] / h
+            if hp > 0.0:
+                xn[i] = x[i] + (x[i] - xp[i]) * (h / hp)
+            else:
+                xn[i] = x[i]
+    pred = xn.copy()
+    ok = newton(xn, hist, a0, t + h, u, p, s, sig, M, scale, reltol, abstol, f, J, w, 30, stats)
+    for i in range(n):
+        dxn[i] = a0 * xn[i] + hist[i]
+    if not ok:
+        return False, 1e300
+    if hp > 0.0:
+        if order == 1:
+            c = 0.5 * h / (h + hp)
+        else:
+            c = (h / (h + hp)) * (h / (2 * h + hp))
+    else:
+        c = 0.5
+    err = 0.0
+    for i in range(n):
+        if diff[i]:
+            a = abs(x[i])
+            if abs(xn[i]) > a:
+                a = abs(xn[i])
+            if scale[i] > a:
+                a = scale[i]
+            d = xn[i] - pred[i] if hp > 0.0 else xn[i] - x[i]
+            e = abs(d) * c / (abstol + reltol * a)
+            if e > err:
+                err = e
+    return True, err
+
+
+@njit
+def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abstol,
+            wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, bps, sw_i, sw_diode,
+            T, X, DX, stats):
+    """Integrate from state (t, h, hp, order, hmax, hmin, htiny, nrec, bp_index) until t_end,
+    an event or a full output buffer.  Returns a code: 0 reached t_end, 1 event (x is the state
+    just past the crossing), 2 output buffer full, 3 step too small, 4 Newton failure."""
+    n = x.shape[0]
+    t = state[0]
+    h = state[1]
+    hp = state[2]
+    order = int(state[3])
+    hmax = state[4]
+    hmin = state[5]
+    htiny = state[6]
+    nrec = int(state[7])
+    ib = int(state[8])
+    nsw = sw_i.shape[0]
+    ns = wk.shape[0]
+    u = np.zeros(3 * ns)
+    f = np.zeros(n)
+    J = np.zeros((n, n))
+    w = np.zeros(n)
+    xn = np.zeros(n)
+    dxn = np.zeros(n)
+    xm = np.zeros(n)
+    dxm = np.zeros(n)
+    swbuf = np.zeros((max(nsw, 1), 6))
+    g_lo = np.zeros(max(nsw, 1))
+    g_hi = np.zeros(max(nsw, 1))
+    code = 0
+    nb = bps.shape[0]
+    while t < t_end - hmin:
+        if nrec >= T.shape[0] - 2:
+            code = 2
+            break
+        while ib < nb and bps[ib] <= t + hmin:
+            ib += 1
+        if h > hmax:
+            h = hmax
+        if h > t_end - t:
+            h = t_end - t
+        hit_bp = False
+        if ib < nb and t + h >= bps[ib] - hmin:
+            h = bps[ib] - t
+            hit_bp = True
+        sources(t + h, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
+        ok, err = bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol,
+                           f, J, w, diff, xn, dxn, stats)
+        if (not ok) or err > 1.0:
+            stats[1] += 1
+            if not ok:
+                h *= 0.25
+            else:
+                fac = 0.9 * err ** (-1.0 / (order + 1))
+                if fac < 0.2:
+                    fac = 0.2
+                h *= fac
+            if h < hmin:
+                code = 3 if ok else 4
+                break
+            continue
+        if nsw > 0:
+            bad = margins(xn, t + h, u, p, s, sig, sw_i, sw_diode, scale, vscale, abstol,
+                          swbuf, g_hi)
+            if bad > 0:
+                # Locate the earliest crossing: secant/bisection on the step size.
+                sources(t, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
+                margins(x, t, u, p, s, sig, sw_i, sw_diode, scale, vscale, abstol, swbuf, g_lo)
+                lo = 0.0
+                hi = h
+                tol = 1e-6 * h
+                if tol < 4 * htiny:
+                    tol = 4 * htiny
+                for it in range(60):
+                    if hi - lo <= tol:
+                        break
+                    cand = hi
+                    for k in range(nsw):
+                        if g_hi[k] < 0.0 and g_lo[k] > 0.0:
+                            c = lo + (hi - lo) * g_lo[k] / (g_lo[k] - g_hi[k])
+                            if c < cand:
+                                cand = c
+                    lim_lo = lo + 0.02 * (hi - lo)
+                    lim_hi = hi - 0.02 * (hi - lo)
+                    if cand < lim_lo:
+                        cand = lim_lo
+                    if cand > lim_hi:
+                        cand = lim_hi
+                    if it % 4 == 3:
+                        cand = 0.5 * (lo + hi)
+                    sources(t + cand, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
+                    okm, errm = bdf_step(x, xp, hp, cand, order, t, u, p, s, sig, M, scale,
+                                         reltol, abstol, f, J, w, diff, xm, dxm, stats)
+                    if not okm:
+                        hi = cand
+                        continue
+                    badm = margins(xm, t + cand, u, p, s, sig, sw_i, sw_diode, scale, vscale,
+                                   abstol, swbuf, g_hi)
+                    if badm > 0:
+                        hi = cand
+                        xn[:] = xm
+                        dxn[:] = dxm
+                    else:
+                        # consistent at cand: g_hi now holds its margins; restore the
+                        # violated end's margins from the kept state xn.
+                        lo = cand
+                        g_lo[:] = g_hi
+                        sources(t + hi, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
+                        margins(xn, t + hi, u, p, s, sig, sw_i, sw_diode, scale, vscale,
+                                abstol, swbuf, g_hi)
+                stats[0] += 1
+                t = t + hi
+                x[:] = xn
+                T[nrec] = t
+                X[nrec, :] = x
+                DX[nrec, :] = dxn
+                nrec += 1
+                code = 1
+                break
+        stats[0] += 1
+        xp[:] = x
+        hp = h
+        x[:] = xn
+        t = t + h
+        for i in range(n):
+            a = abs(x[i])
+            if a > scale[i]:
+                scale[i] = a
+        T[nrec] = t
+        X[nrec, :] = x
+        DX[nrec, :] = dxn
+        nrec += 1
+        if hit_bp:
+            order = 1
+            hp = 0.0
+        else:
+            order = 2
+        if err < 1e-12:
+            fac = 2.0
+        else:
+            fac = 0.9 * err ** (-1.0 / (order + 1))
+            if fac > 2.0:
+                fac = 2.0
+            if fac < 0.5:
+                fac = 0.5
+        h = h * fac
+    state[0] = t
+    state[1] = h
+    state[2] = hp
+    state[3] = order
+    state[7] = nrec
+    state[8] = ib
+    return code
+'''

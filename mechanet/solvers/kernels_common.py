@@ -1,0 +1,172 @@
+"""System-independent numeric routines in numba-compatible Python: source waveforms and the
+integration loop template.
+
+The same source runs either compiled by numba (``MECHANET_JIT=1``, opt-in) or as plain Python, so the two execution modes cannot drift apart.
+
+Waveform encoding (arrays, one row per source): kind code (0 dc, 1 sin, 2 pulse, 3 pwl/table,
+4 exp), 7 arguments, the PWL table as a slice of flat arrays (offset, length), the PWL repeat time
+(or -1), the derivative flag and a scale.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+try:  # numba is optional: without it everything runs as Python.
+    import numba
+
+    _HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    _HAVE_NUMBA = False
+
+KIND_CODE = {"dc": 0, "sin": 1, "pulse": 2, "pwl": 3, "table": 3, "exp": 4}
+
+
+def jit_enabled() -> bool:
+    """numba compilation is opt-in (``MECHANET_JIT=1``, ``mechanet run --jit``): it costs
+    seconds per new circuit structure on first use (then cached on disk) and pays off on long
+    runs and repeated simulations."""
+    return _HAVE_NUMBA and os.environ.get("MECHANET_JIT", "0") == "1"
+
+
+def njit(fn):
+    if jit_enabled():
+        return numba.njit(cache=True)(fn)
+    return fn
+
+
+@njit
+def pwl_eval(tt, yy, off, n, t, order):
+    if order >= 2 or n == 0:
+        return 0.0
+    if t <= tt[off]:
+        return yy[off] if order == 0 else 0.0
+    if t >= tt[off + n - 1]:
+        return yy[off + n - 1] if order == 0 else 0.0
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if tt[off + mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    dt = tt[off + hi] - tt[off + lo]
+    slope = (yy[off + hi] - yy[off + lo]) / dt if dt > 0 else 0.0
+    if order == 1:
+        return slope
+    return yy[off + lo] + slope * (t - tt[off + lo])
+
+
+@njit
+def wave(k, a, tt, yy, off, n, rep, der, scale, t, order):
+    """d^order/dt^order of waveform (k, a) at time t."""
+    if der:
+        order += 1
+    if k == 0:
+        return a[0] * scale if order == 0 else 0.0
+    if k == 1:
+        vo, va, freq, td, theta = a[0], a[1], a[2], a[3], a[4]
+        phase = a[5] * math.pi / 180.0
+        if t < td:
+            return (vo + va * math.sin(phase)) if order == 0 else 0.0
+        tau = t - td
+        w = 2 * math.pi * freq
+        damp = math.exp(-tau * theta)
+        sn, cs = math.sin(w * tau + phase), math.cos(w * tau + phase)
+        if order == 0:
+            return vo + va * damp * sn
+        if order == 1:
+            return va * damp * (w * cs - theta * sn)
+        return va * damp * ((theta * theta - w * w) * sn - 2 * theta * w * cs)
+    if k == 2:
+        v1, v2, td, tr, tf, pw, per = a[0], a[1], a[2], a[3], a[4], a[5], a[6]
+        if t < td:
+            return v1 if order == 0 else 0.0
+        tau = t - td
+        if per > 0 and per < 1e300:
+            tau = tau % per
+        if order >= 2:
+            return 0.0
+        if tau < tr:
+            return v1 + (v2 - v1) * tau / tr if order == 0 else (v2 - v1) / tr
+        if tau < tr + pw:
+            return v2 if order == 0 else 0.0
+        if tau < tr + pw + tf:
+            return v2 + (v1 - v2) * (tau - tr - pw) / tf if order == 0 else (v1 - v2) / tf
+        return v1 if order == 0 else 0.0
+    if k == 3:
+        if rep >= 0 and n > 0:
+            t_last = tt[off + n - 1]
+            period = t_last - rep
+            if t > t_last and period > 0:
+                t = rep + (t - t_last) % period
+        return pwl_eval(tt, yy, off, n, t, order) * scale
+    if k == 4:
+        v1, v2, td1, tau1, td2, tau2 = a[0], a[1], a[2], a[3], a[4], a[5]
+        out = v1 if order == 0 else 0.0
+        if t >= td1:
+            e = math.exp(-(t - td1) / tau1)
+            out += (v2 - v1) * (1 - e) if order == 0 else (v2 - v1) * (-1.0) ** (order + 1) * e / tau1 ** order
+        if t >= td2:
+            e = math.exp(-(t - td2) / tau2)
+            out += (v1 - v2) * (1 - e) if order == 0 else (v1 - v2) * (-1.0) ** (order + 1) * e / tau2 ** order
+        return out
+    return 0.0
+
+
+@njit
+def sources(t, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u):
+    ns = wk.shape[0]
+    for j in range(ns):
+        for order in range(3):
+            u[order * ns + j] = wave(wk[j], wa[j], wt, wy, woff[j], wlen[j], wrep[j], wder[j],
+                                     wscale[j], t, order)
+
+
+def encode_waveforms(wfs) -> tuple:
+    """Pack Waveform objects into the arrays the kernels take."""
+    ns = len(wfs)
+    wk = np.zeros(ns, dtype=np.int64)
+    wa = np.zeros((ns, 7))
+    woff = np.zeros(ns, dtype=np.int64)
+    wlen = np.zeros(ns, dtype=np.int64)
+    wrep = -np.ones(ns)
+    wder = np.zeros(ns, dtype=np.bool_)
+    wscale = np.ones(ns)
+    tt, yy = [], []
+    pos = 0
+    for j, wf in enumerate(wfs):
+        wk[j] = KIND_CODE[wf.kind]
+        args = list(wf.args)
+        if wf.kind == "pulse":
+            defaults = [0.0, 0.0, 0.0, 0.0, 0.0, 1e308, 1e308]
+            args = args + defaults[len(args):]
+        elif wf.kind == "sin":
+            args = args + [0.0] * (6 - len(args))
+        elif wf.kind == "exp":
+            a = args + [None] * (6 - len(args))
+            td1 = a[2] or 0.0
+            tau1 = a[3] or 1.0
+            td2 = a[4] if a[4] is not None else td1 + tau1
+            tau2 = a[5] or tau1
+            args = [a[0], a[1], td1, tau1, td2, tau2]
+        for i, v in enumerate(args[:7]):
+            wa[j, i] = float(v)
+        if wf.kind in ("pwl", "table") and wf.t is not None:
+            woff[j] = pos
+            wlen[j] = len(wf.t)
+            tt.extend(float(v) for v in wf.t)
+            yy.extend(float(v) for v in wf.y)
+            pos += len(wf.t)
+            if wf.kind == "pwl" and wf.repeat is not None:
+                wrep[j] = float(wf.repeat)
+        if wf.kind == "pulse":
+            # rise/fall of 0 would divide by zero: SPICE uses tstep; keep a tiny ramp instead
+            wa[j, 3] = max(wa[j, 3], 1e-15)
+            wa[j, 4] = max(wa[j, 4], 1e-15)
+        wder[j] = bool(wf.derivative)
+        wscale[j] = float(wf.scale) if wf.kind in ("dc", "pwl", "table") else 1.0
+    return (wk, wa, np.array(tt or [0.0]), np.array(yy or [0.0]), woff, wlen, wrep, wder,
+            wscale)
