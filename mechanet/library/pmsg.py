@@ -26,8 +26,7 @@ PHASES = (0.0, 2 * pi / 3, -2 * pi / 3)
 
 def _pmsg(el, b):
     w = b.v(0)
-    theta = b.unknown("theta", differential=True)
-    b.eq(b.d(theta) - w)
+    theta = b.integrator("theta", w)
     th_e = b.p("p") * theta + b.p("theta0")
     ke, kt, ri, li = b.p("ke"), b.p("kt"), b.p("ri"), b.p("li")
     torque = 0

@@ -155,17 +155,15 @@ class Model:
         return o
 
     def _stored_energy_fn(self):
-        idx = [k for k, t in enumerate(self.system.energy) if t.kind == "store"]
-        nout = len(self.system.outputs)
-        src = Stepper(self.system, self.kernels, self.values).src
-        if not idx:
-            return lambda x, t: 0.0
+        """Total stored energy at (x, t), J (used around switching re-initialisations)."""
+        from .kernels_common import encode_waveforms
+
+        wf = encode_waveforms([s.waveform for s in self.system.sources])
+        u = np.zeros(3 * len(self.system.sources))
 
         def stored(x, t):
-            U = src(t)[:, None]
-            vals = self.kernels.outputs(x[:, None], np.zeros((len(x), 1)), np.array([t]), U,
-                                        self.values)
-            return float(sum(vals[nout + k][0] for k in idx))
+            self.kernels.sources(t, *wf, u)
+            return float(self.kernels.stored(x, t, u, self.values))
         return stored
 
     def _result(self, kind: str, T: np.ndarray, X: np.ndarray, stats: dict,

@@ -30,7 +30,7 @@ from .integrator_template import TEMPLATE
 from .kernels_common import jit_enabled
 from .mna import System, T
 
-CACHE_VERSION = "5"
+CACHE_VERSION = "6"
 
 
 def cache_dir() -> Path:
@@ -182,6 +182,10 @@ def generate_source(system: System) -> str:
             exprs.append(sp.sympify(e))
     code.append("\n@njit\ndef sw(x, t, u, p, out):\n")
     code.append(_body(exprs, targets, sc))
+    code.append("\n@njit\ndef stored(x, t, u, p):\n")
+    total = sum((e.expr for e in system.energy if e.kind == "store"), sp.Integer(0))
+    code.append(_body([total], ["res"], sc) + "    return res\n" if total != 0 else
+                "    return 0.0\n")
     code.append(TEMPLATE)
     # Vectorised outputs and energy terms: rows of X are unknowns over time.
     vp = _Printer(_names(system, True), vector=True)
