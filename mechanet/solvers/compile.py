@@ -54,8 +54,8 @@ class _Printer(PythonCodePrinter):
 
     def _print_Function(self, expr):
         name = expr.func.__name__
-        if name == "limexp":
-            return f"limexp({self._print(expr.args[0])})"
+        if name in ("limexp", "dlimexp"):
+            return f"{name}({self._print(expr.args[0])})"
         return super()._print_Function(expr)
 
     def _print_Pow(self, expr, rational=False):
@@ -104,6 +104,10 @@ def limexp(a):
     return exp(80.0) * (a - 79.0)
 
 @njit
+def dlimexp(a):
+    return exp(a) if a < 80.0 else exp(80.0)
+
+@njit
 def sign(a):
     return 1.0 if a > 0 else (-1.0 if a < 0 else 0.0)
 
@@ -113,6 +117,9 @@ _HEADER_VECTOR = '''
 def _vlimexp(a):
     a = np.asarray(a, dtype=float)
     return np.where(a < 80.0, np.exp(np.minimum(a, 80.0)), np.exp(80.0) * (a - 79.0))
+
+def _vdlimexp(a):
+    return np.exp(np.minimum(np.asarray(a, dtype=float), 80.0))
 
 '''
 
@@ -192,7 +199,7 @@ def generate_source(system: System) -> str:
     out_exprs = [e for e, _ in system.outputs.values()] + [t.expr for t in system.energy]
     code.append(_HEADER_VECTOR)
     code.append("\ndef outputs(X, DX, T, U, p):\n")
-    code.append("    limexp = _vlimexp\n    sin, cos, exp, sqrt, log = np.sin, np.cos, np.exp, "
+    code.append("    limexp = _vlimexp\n    dlimexp = _vdlimexp\n    sin, cos, exp, sqrt, log = np.sin, np.cos, np.exp, "
                 "np.sqrt, np.log\n    zero = np.zeros_like(T)\n")
     reps, reduced = sp.cse(out_exprs, symbols=sp.numbered_symbols("c_"))
     for sym, val in reps:

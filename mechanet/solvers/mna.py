@@ -33,6 +33,17 @@ GMIN = 1e-12        # S; conductance across exponential junctions (SPICE's GMIN)
 GOFF = 1e-12        # through/across; leakage of a blocking switch, keeps floating cuts regular
 
 
+class dlimexp(sp.Function):
+    """Derivative of limexp: exp(a) below 80, exp(80) above."""
+
+
+class limexp(sp.Function):
+    """exp() continued linearly above 80, so Newton iterates on junctions cannot overflow."""
+
+    def fdiff(self, argindex=1):
+        return dlimexp(self.args[0])
+
+
 @dataclass
 class Switch:
     """A switched element: index of its mode row, its across expr v and through unknown i."""
@@ -162,7 +173,7 @@ class Builder:
         return self._a.source(self.el).du
 
     def limexp(self, arg: sp.Expr) -> sp.Expr:
-        return sp.Function("limexp")(arg)
+        return limexp(arg)
 
     def expr(self, text: str) -> sp.Expr:
         from ..netlist.expr import to_sympy  # behavioural sources only
@@ -250,6 +261,7 @@ class _Assembly:
         self.refs: dict[str, sp.Symbol] = {}
         self.internal_domains: dict[str, str] = {}
         self.integrators: list[tuple[int, int]] = []
+        self.kcl_row: dict[str, int] = {}
         for node in circuit.nodes:
             if node != GROUND:
                 self.across(node, create=True)
@@ -268,6 +280,7 @@ class _Assembly:
                 self.internal_domains[node] = domain
             sym = self.new_unknown(f"v({node})", node=node)
             idx = self.node_index[node] = len(self.x) - 1
+            self.kcl_row[node] = len(self.kcl)
             self.kcl.append(sp.Integer(0))
         return self.x[idx]
 
@@ -289,7 +302,7 @@ class _Assembly:
         if node == GROUND:
             return
         self.across(node)
-        self.kcl[self.node_index[node]] += expr
+        self.kcl[self.kcl_row[node]] += expr
 
     def param(self, el: Element, comp: Component, name: str) -> sp.Expr:
         spec = comp.param(name)
