@@ -1,0 +1,343 @@
+"""``.meas tran`` evaluation on a :class:`~mechanet.solvers.result.Result`, with ngspice semantics.
+
+The result's time grid is non-uniform (and may repeat a time point at a switching event); every
+function works on the piecewise-linear signal through the samples:
+
+* AVG, RMS, INTEG: trapezoidal integrals over ``FROM..TO`` (default: the whole run), with the
+  window's end points interpolated.  RMS = sqrt(integral(y^2) / (TO - FROM)).
+* MIN, MAX (with the time of the extremum), PP = MAX - MIN over the window.
+* FIND expr AT=t: the interpolated value at t.
+* WHEN lhs=rhs [RISE=n | FALL=n | CROSS=n | ...=LAST]: the time of the n-th crossing of
+  ``lhs - rhs`` through zero inside the window, linearly interpolated between the samples.
+  A rising crossing is a segment going from below to at-or-above; a falling one from above to
+  at-or-below; CROSS counts both.  Without RISE/FALL/CROSS the first crossing of either kind.
+* FIND expr WHEN ...: the value of ``expr`` at that time.
+
+A probe is a signal name as the user wrote it (``v(out)``, ``vel(nut)``, ``F(Xk)``), resolved
+with :meth:`Result.resolve`; sums and differences of probes with optional numeric factors are
+accepted (``v(a)-v(b)``, ``2*i(R1)``), and ``v(a,b)`` means ``v(a)-v(b)``.
+
+Mistakes in the request (unknown signal, FROM >= TO, a time outside the run) raise
+:class:`~mechanet.errors.InputError` naming the measure and its location.  A WHEN whose crossing
+never happens is, as in ngspice, a *failed* measurement: its value is nan and the reason is
+recorded in :attr:`MeasureValues.failures`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..netlist.circuit import Measure
+from ..solvers.result import Result
+
+FUNCS = ("avg", "rms", "min", "max", "pp", "integ", "find", "when")
+
+
+@dataclass
+class MeasureDetail:
+    """What ngspice prints after the value: the window (``from``/``to``) or the time ``at``."""
+
+    func: str
+    value: float
+    frm: float | None = None
+    to: float | None = None
+    at: float | None = None
+    failed: str | None = None     # reason, when the measurement failed
+
+
+class MeasureValues(dict):
+    """``{name: value}`` (nan for a failed measurement) with per-measure details."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.details: dict[str, MeasureDetail] = {}
+
+    @property
+    def failures(self) -> dict[str, str]:
+        return {k: d.failed for k, d in self.details.items() if d.failed}
+
+
+# ----------------------------------------------------------------------------- probe expressions
+
+_TERM = re.compile(
+    r"\s*([+-])?\s*(?:(\d+(?:\.\d*)?(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)\s*\*\s*)?"
+    r"([A-Za-z_][\w.#:$]*\s*\([^()]*\)|[A-Za-z_][\w.#:$]*|"
+    r"\d+(?:\.\d*)?(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)\s*")
+
+
+def _probe_terms(text: str) -> list[tuple[float, str]] | None:
+    """Split ``v(a)-2*v(b)`` into [(1, 'v(a)'), (-2, 'v(b)')]; numbers come as (c, '')."""
+    pos, out = 0, []
+    text = text.strip()
+    while pos < len(text):
+        m = _TERM.match(text, pos)
+        if not m or m.end() == pos or (out and not m.group(1)):
+            return None
+        sign = -1.0 if m.group(1) == "-" else 1.0
+        coef = float(m.group(2)) if m.group(2) else 1.0
+        atom = m.group(3).replace(" ", "")
+        if re.fullmatch(r"[\d.]+(?:[eE][+-]?\d+)?", atom):
+            out.append((sign * coef * float(atom), ""))
+        elif "(" in atom and "," in atom:
+            fn, args = atom[:-1].split("(", 1)
+            a, b = (s.strip() for s in args.split(",", 1))
+            out.append((sign * coef, f"{fn}({a})"))
+            out.append((-sign * coef, f"{fn}({b})"))
+        else:
+            out.append((sign * coef, atom))
+        pos = m.end()
+    return out or None
+
+
+def _signal(result: Result, text: str, meas: Measure) -> np.ndarray:
+    terms = _probe_terms(text)
+    if terms is None:
+        raise InputError(f"measure '{meas.name}': cannot read the expression '{text}'",
+                         meas.loc, hint="write a signal (v(out), vel(nut), F(Xk)), v(a,b), or "
+                         "a sum/difference of signals")
+    y = np.zeros_like(result.t, dtype=float)
+    for coef, name in terms:
+        if not name:
+            y = y + coef
+            continue
+        inner = name[name.find("(") + 1:-1] if "(" in name else None
+        if inner is not None and inner.strip() == "0":
+            continue   # the reference node: zero in every domain
+        try:
+            y = y + coef * np.asarray(result[name], dtype=float)
+        except KeyError:
+            raise InputError(
+                f"measure '{meas.name}': unknown signal '{name}'", meas.loc,
+                hint="known: " + ", ".join(sorted(result.names)[:16])) from None
+    return y
+
+
+# ----------------------------------------------------------------------------- numerics
+
+def _window(t: np.ndarray, y: np.ndarray, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of the piecewise-linear y(t) on [t0, t1], end points interpolated."""
+    lo = int(np.searchsorted(t, t0, side="right"))
+    hi = int(np.searchsorted(t, t1, side="left"))
+    tw = np.concatenate([[t0], t[lo:hi], [t1]])
+    yw = np.concatenate([[_interp(t, y, t0, right=True)], y[lo:hi],
+                         [_interp(t, y, t1, right=False)]])
+    return tw, yw
+
+
+def _interp(t: np.ndarray, y: np.ndarray, x: float, right: bool = True) -> float:
+    """Linear interpolation; at a repeated time point (a jump) take the value after the jump
+    when ``right``, before it otherwise."""
+    if x <= t[0]:
+        return float(y[0])
+    if x >= t[-1]:
+        return float(y[-1])
+    k = int(np.searchsorted(t, x, side="right" if right else "left"))
+    if not right and t[k] == x:
+        return float(y[k])
+    if right and t[k - 1] == x:
+        return float(y[k - 1])
+    t0, t1 = t[k - 1], t[k]
+    return float(y[k - 1] + (y[k] - y[k - 1]) * (x - t0) / (t1 - t0))
+
+
+def _trapz(y: np.ndarray, t: np.ndarray) -> float:
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def crossings(t: np.ndarray, d: np.ndarray, kind: str = "cross") -> np.ndarray:
+    """Times where ``d`` crosses zero: ``rise`` (below -> at/above), ``fall`` (above ->
+    at/below) or ``cross`` (either), linearly interpolated, in time order."""
+    a, b = d[:-1], d[1:]
+    rise = (a < 0) & (b >= 0)
+    fall = (a > 0) & (b <= 0)
+    sel = rise if kind == "rise" else fall if kind == "fall" else (rise | fall)
+    k = np.nonzero(sel)[0]
+    if not len(k):
+        return np.zeros(0)
+    da, db = a[k], b[k]
+    frac = np.where(db != da, -da / np.where(db != da, db - da, 1.0), 0.0)
+    return t[k] + frac * (t[k + 1] - t[k])
+
+
+# ----------------------------------------------------------------------------- evaluation
+
+def _span(meas: Measure, t: np.ndarray) -> tuple[float, float]:
+    t0 = float(t[0]) if meas.frm is None else float(meas.frm)
+    t1 = float(t[-1]) if meas.to is None else float(meas.to)
+    if meas.frm is not None and meas.to is not None and t0 >= t1:
+        raise InputError(f"measure '{meas.name}': FROM={t0:g} must be less than TO={t1:g}",
+                         meas.loc)
+    if t0 > t[-1] or t1 < t[0]:
+        raise InputError(f"measure '{meas.name}': window {t0:g}..{t1:g} s is outside the run "
+                         f"({t[0]:g}..{t[-1]:g} s)", meas.loc)
+    t0, t1 = max(t0, float(t[0])), min(t1, float(t[-1]))
+    if t0 >= t1:
+        raise InputError(f"measure '{meas.name}': FROM must be less than TO "
+                         f"(window {t0:g}..{t1:g} s)", meas.loc)
+    return t0, t1
+
+
+def _when_time(meas: Measure, result: Result) -> tuple[float, str | None]:
+    """Time of the requested crossing, or (nan, reason)."""
+    if meas.when_lhs is None or meas.when_rhs is None:
+        raise InputError(f"measure '{meas.name}': WHEN needs 'probe=value'", meas.loc)
+    lhs = _signal(result, meas.when_lhs, meas)
+    rhs = _signal(result, meas.when_rhs, meas)
+    t = result.t
+    t0 = float(t[0]) if meas.frm is None else float(meas.frm)
+    t1 = float(t[-1]) if meas.to is None else float(meas.to)
+    if meas.frm is not None and meas.to is not None and t0 >= t1:
+        raise InputError(f"measure '{meas.name}': FROM={t0:g} must be less than TO={t1:g}",
+                         meas.loc)
+    kind = (meas.cross or "cross").lower()
+    if kind not in ("rise", "fall", "cross"):
+        raise InputError(f"measure '{meas.name}': unknown crossing kind '{meas.cross}'",
+                         meas.loc, hint="RISE=n, FALL=n or CROSS=n")
+    t0, t1 = max(t0, float(t[0])), min(t1, float(t[-1]))
+    if t0 < t1:
+        tw, dw = _window(t, lhs - rhs, t0, t1)
+        times = crossings(tw, dw, kind)
+    else:
+        times = np.zeros(0)
+    n = meas.cross_n
+    what = f"{meas.when_lhs}={meas.when_rhs} {kind.upper()}={n}"
+    if isinstance(n, str):
+        if n.lower() != "last":
+            raise InputError(f"measure '{meas.name}': crossing count must be a number or LAST",
+                             meas.loc)
+        if not len(times):
+            return math.nan, f"no crossing {what}"
+        return float(times[-1]), None
+    n = int(n)
+    if n < 1:
+        raise InputError(f"measure '{meas.name}': crossing count must be >= 1", meas.loc)
+    if len(times) < n:
+        return math.nan, f"no crossing {what} (found {len(times)})"
+    return float(times[n - 1]), None
+
+
+def evaluate_one(meas: Measure, result: Result) -> MeasureDetail:
+    func = meas.func.lower()
+    t = np.asarray(result.t, dtype=float)
+    if func not in FUNCS:
+        raise InputError(f"measure '{meas.name}': unknown function '{meas.func}'", meas.loc,
+                         hint="one of " + " ".join(f.upper() for f in FUNCS))
+    if len(t) < 1:
+        raise InputError(f"measure '{meas.name}': the result has no time points", meas.loc)
+    if func == "when":
+        when, why = _when_time(meas, result)
+        return MeasureDetail(func, when, failed=why)
+    if meas.expr is None:
+        raise InputError(f"measure '{meas.name}': {func.upper()} needs a signal", meas.loc)
+    y = _signal(result, meas.expr, meas)
+    if func == "find":
+        if meas.at is not None:
+            at = float(meas.at)
+            if at < t[0] or at > t[-1]:
+                raise InputError(f"measure '{meas.name}': AT={at:g} s is outside the run "
+                                 f"({t[0]:g}..{t[-1]:g} s)", meas.loc)
+            return MeasureDetail(func, _interp(t, y, at), at=at)
+        if meas.when_lhs is not None:
+            when, why = _when_time(meas, result)
+            if why:
+                return MeasureDetail(func, math.nan, failed=why)
+            return MeasureDetail(func, _interp(t, y, when), at=when)
+        raise InputError(f"measure '{meas.name}': FIND needs AT=time or WHEN probe=value",
+                         meas.loc)
+    if len(t) < 2:
+        raise InputError(f"measure '{meas.name}': {func.upper()} needs a transient result",
+                         meas.loc)
+    t0, t1 = _span(meas, t)
+    tw, yw = _window(t, y, t0, t1)
+    if func == "avg":
+        return MeasureDetail(func, _trapz(yw, tw) / (t1 - t0), t0, t1)
+    if func == "rms":
+        return MeasureDetail(func, math.sqrt(max(_trapz(yw * yw, tw), 0.0) / (t1 - t0)), t0, t1)
+    if func == "integ":
+        return MeasureDetail(func, _trapz(yw, tw), t0, t1)
+    if func in ("min", "max"):
+        k = int(np.argmin(yw) if func == "min" else np.argmax(yw))
+        return MeasureDetail(func, float(yw[k]), t0, t1, at=float(tw[k]))
+    # pp: ngspice prints the FROM/TO as written (0 when left out)
+    return MeasureDetail(func, float(np.max(yw) - np.min(yw)),
+                         meas.frm if meas.frm is not None else 0.0,
+                         meas.to if meas.to is not None else 0.0)
+
+
+def evaluate(measures: list[Measure], result: Result) -> MeasureValues:
+    """Evaluate ``.meas tran`` requests; ``{name: value}`` in request order (nan = failed)."""
+    out = MeasureValues()
+    for meas in measures:
+        d = evaluate_one(meas, result)
+        out[meas.name] = d.value
+        out.details[meas.name] = d
+    return out
+
+
+# ----------------------------------------------------------------------------- output
+
+def format_measure_line(name: str, func: str, value: float, frm: float | None = None,
+                        to: float | None = None, at: float | None = None,
+                        precision: int = 5) -> str:
+    """One line as ngspice prints it in batch mode (``%-20s=  %e`` and the function's tail).
+
+    AVG, PP: ``=  %e from=  %e to=  %e``; RMS, INTEG: ``=   %.5e from=  %.5e to=  %.5e``;
+    MIN, MAX: ``=  %e at=  %e``; WHEN: ``=   %.5e``; FIND: ``=  %e``.  ``precision`` is
+    ngspice's ``measure_precision`` (5 by default).
+    """
+    func = func.lower()
+    p = precision
+    head = f"{name:<20}="
+    if func in ("rms", "integ"):
+        return (f"{head}   {value:.{p}e} from=  {_z(frm):.{p}e} to=  {_z(to):.{p}e}")
+    if func == "when":
+        return f"{head}   {value:.{p}e}"
+    if func in ("avg", "pp"):
+        return f"{head}  {value:e} from=  {_z(frm):e} to=  {_z(to):e}"
+    if func in ("min", "max"):
+        return f"{head}  {value:e} at=  {_z(at):e}"
+    return f"{head}  {value:e}"
+
+
+def _z(x: float | None) -> float:
+    return 0.0 if x is None else float(x)
+
+
+def format_measures(values: dict[str, float], precision: int = 5,
+                    include_failed: bool = True) -> str:
+    """The measurement lines ngspice prints (one per measure, request order).
+
+    ``values`` from :func:`evaluate` carries the function and window of each measure; a plain
+    dict prints ``name = value`` only.  A failed measure prints ``name = failed (reason)`` (ngspice
+    prints nothing on stdout for it and an error on stderr) unless ``include_failed`` is false.
+    """
+    details = getattr(values, "details", {})
+    lines = []
+    for name, v in values.items():
+        d = details.get(name)
+        if d is not None and d.failed:
+            if include_failed:
+                lines.append(f"{name:<20}=  failed ({d.failed})")
+            continue
+        if d is None:
+            lines.append(f"{name:<20}=  {v:e}")
+        else:
+            lines.append(format_measure_line(name, d.func, v, d.frm, d.to, d.at, precision))
+    return "\n".join(lines) + ("\n" if lines else "")
+
+
+def write_json(values: dict[str, float], path: str | Path) -> None:
+    """``{"name": value}``; a failed measure is ``null``.  When ``values`` comes from
+    :func:`evaluate`, a ``"_failed"`` object maps failed names to their reason."""
+    data: dict = {k: (None if v is None or not math.isfinite(float(v)) else float(v))
+                  for k, v in values.items()}
+    failures = getattr(values, "failures", {})
+    if failures:
+        data["_failed"] = dict(failures)
+    Path(path).write_text(json.dumps(data, indent=2) + "\n")
