@@ -416,7 +416,7 @@ def operating_point_state(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,
     x = np.zeros(st.n)
     seen = set()
     for _ in range(8 * max(st.nsw, 1) + 2):
-        xs, ok = st.solve_step(x, np.zeros(st.n), 0.0, t, u, s, sig, gmin=1e-12, maxit=200)
+        xs, ok = st.solve_step(x, np.zeros(st.n), 0.0, t, u, s, sig, gmin=0.0, maxit=200)
         if not ok:
             # gmin stepping
             for g in (1e-3, 1e-6, 1e-9, 1e-12):
@@ -451,9 +451,11 @@ def operating_point_state(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,
         if not changed:
             return x
         if key in seen:
-            raise SimulationError("operating point: switched elements do not settle", t)
+            break
         seen.add(key)
-    raise SimulationError("operating point: switched elements do not settle", t)
+    names = ", ".join(w.name for w in st.sys.switches)
+    raise SimulationError(f"operating point: no consistent mode for switched elements {names} "
+                          "(they chatter between modes)", t)
 
 
 def check_regular(st: Stepper, x: np.ndarray, t: float, s, sig) -> None:
