@@ -40,6 +40,21 @@ class Waveform:
         """Structural identity (what the compiled kernels depend on): the kind only."""
         return (self.kind, self.derivative)
 
+    def __eq__(self, other: object) -> bool:
+        """Field-by-field equality, comparing the ``t``/``y`` arrays element-wise."""
+        if not isinstance(other, Waveform):
+            return NotImplemented
+
+        def arr(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+            if a is None or b is None:
+                return a is None and b is None
+            return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+
+        return (self.kind, self.args, self.repeat, self.derivative, self.dc, self.origin,
+                self.scale) == (other.kind, other.args, other.repeat, other.derivative,
+                                other.dc, other.origin, other.scale) \
+            and arr(self.t, other.t) and arr(self.y, other.y)
+
 
 @dataclass
 class Element:
@@ -106,6 +121,9 @@ class Circuit:
     params: dict[str, float] = field(default_factory=dict)    # top-level .param values
     models: dict[str, dict[str, Any]] = field(default_factory=dict)
     source: str = "<netlist>"
+    # node (lower case, as used everywhere above) -> spelling of its first appearance, for
+    # messages and the writer; nodes missing here are spelled as their key
+    node_names: dict[str, str] = field(default_factory=dict)
 
     @property
     def nodes(self) -> list[str]:
@@ -117,3 +135,11 @@ class Circuit:
 
     def add(self, el: Element) -> None:
         self.elements[el.name] = el
+
+    def find(self, name: str) -> Element | None:
+        """The element called ``name``, compared case-insensitively."""
+        el = self.elements.get(name)
+        if el is not None:
+            return el
+        low = name.lower()
+        return next((e for k, e in self.elements.items() if k.lower() == low), None)
