@@ -1,4 +1,15 @@
-"""Reports on simulation results: ``.meas`` evaluation, CSV, plots, and SPICE export."""
+"""Reports on simulation results: ``.meas`` evaluation, CSV, plots, and SPICE export.
+
+matplotlib is imported only when plotting (:func:`plot`).
+"""
+from .csvout import interpolate, read_csv_result, write_csv
 from .measure import MeasureValues, evaluate, format_measures, write_json
 
-__all__ = ["evaluate", "format_measures", "write_json", "MeasureValues"]
+__all__ = ["evaluate", "format_measures", "write_json", "MeasureValues", "write_csv",
+           "read_csv_result", "interpolate", "plot"]
+
+
+def plot(result, path, probes=None, **kwargs):
+    """See :func:`mechanet.reports.plot.plot` (imported lazily: matplotlib is slow to load)."""
+    from .plot import plot as _plot
+    return _plot(result, path, probes, **kwargs)

@@ -1,0 +1,87 @@
+"""Waveform plots: one subplot per unit (signals sharing a unit share an axis), PNG at 120 dpi."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..analogies import DOMAINS
+from ..errors import InputError
+from ..solvers.result import Result
+
+# A readable name for the y axis of each unit.
+_QUANTITY = {"s": "time", "J": "energy", "W": "power", "rad": "angle", "m": "position",
+             "1": "value", "": "value"}
+for _d in DOMAINS.values():
+    _QUANTITY[_d.across_unit] = _d.across_long
+    _QUANTITY[_d.through_unit] = _d.through_long
+    if _d.integral_unit:
+        _QUANTITY[_d.integral_unit] = "displacement" if _d.integral_unit == "m" else "angle"
+
+_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
+           "#17becf", "#7f7f7f", "#bcbd22")
+
+
+def _groups(result: Result, probes: list[str] | None) -> dict[str, list[str]]:
+    names = list(result.signals) if probes is None else []
+    if probes is not None:
+        for p in probes:
+            try:
+                n = result.resolve(p)
+            except KeyError:
+                raise InputError(f"unknown signal '{p}'",
+                                 hint="known: " + ", ".join(sorted(result.names)[:16])) from None
+            if n not in names:
+                names.append(n)
+    groups: dict[str, list[str]] = {}
+    for n in names:
+        groups.setdefault(result.units.get(n, ""), []).append(n)
+    return groups
+
+
+def plot(result: Result, path: str | Path, probes: list[str] | None = None,
+         title: str | None = None, dpi: int = 120) -> Path:
+    """Plot ``probes`` (default: every signal) of ``result`` to the PNG ``path``."""
+    # A bare Figure renders with the Agg canvas and leaves pyplot's global state alone.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import ScalarFormatter
+
+    groups = _groups(result, probes)
+    if not groups:
+        raise InputError("nothing to plot: the result has no signals")
+    n = len(groups)
+    fig = Figure(figsize=(9.0, 1.0 + (2.6 if n <= 3 else 2.1) * n), dpi=dpi,
+                 layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)
+    t = np.asarray(result.t, dtype=float)
+    xlabel = "time [s]" if result.analysis != "dc" else "sweep"
+    k = 0
+    for ax, (unit, names) in zip(axes[:, 0], groups.items()):
+        for name in names:
+            ax.plot(t, result.signals[name], lw=1.6, color=_COLORS[k % len(_COLORS)],
+                    label=name)
+            k += 1
+        q = _QUANTITY.get(unit, "value")
+        ax.set_ylabel(f"{q} [{unit}]" if unit and unit != "1" else q)
+        ax.grid(True, color="#dddddd", lw=0.8)
+        ax.set_axisbelow(True)
+        for side in ("top", "right"):
+            ax.spines[side].set_visible(False)
+        fmt = ScalarFormatter(useMathText=True)
+        fmt.set_powerlimits((-3, 4))
+        ax.yaxis.set_major_formatter(fmt)
+        ax.legend(loc="best", fontsize=9, frameon=False, ncol=min(4, max(1, len(names) // 6 + 1)))
+    bottom = axes[-1, 0]
+    bottom.set_xlabel(xlabel)
+    xfmt = ScalarFormatter(useMathText=True)
+    xfmt.set_powerlimits((-3, 4))
+    bottom.xaxis.set_major_formatter(xfmt)
+    if len(t) > 1:
+        bottom.set_xlim(t[0], t[-1])
+    fig.suptitle(title or f"mechanet {result.analysis}: " + ", ".join(
+        n for ns in groups.values() for n in ns)[:90], fontsize=12)
+    path = Path(path)
+    fig.savefig(path, dpi=dpi)
+    return path
