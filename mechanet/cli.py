@@ -60,7 +60,7 @@ def cmd_run(args) -> int:
     from .reports.measure import evaluate, format_measures, write_json
 
     params, runtime = _parse_sets(args.set)
-    model = api.load(args.file, params)
+    model = api.load(args.file, params, jit=True if args.jit else None)
     for k, v in runtime.items():
         model.set(k, v)
     circuit = model.circuit
@@ -182,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a .param (NAME) or an element parameter (R1.r)")
     p.add_argument("--energy", action="store_true", help="print the per-component energy table")
     p.add_argument("-q", "--quiet", action="store_true")
+    p.add_argument("--jit", action="store_true",
+                   help="compile kernels and the integrator with numba (cached on disk)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("equations", help="print the DAE built from the netlist")
     p.add_argument("file")
