@@ -41,16 +41,32 @@ def newton(x, hist, a0, t, u, p, s, sig, M, scale, reltol, abstol, f, J, w, maxi
             dx = G
         if not ok:
             return False
-        big = 0.0
         for i in range(n):
             if not np.isfinite(dx[i]):
                 return False
-            v = abs(dx[i]) * w[i]
-            if v > big:
-                big = v
+        # Backtracking on the residual norm: exponential junctions far from the solution
+        # would otherwise overshoot (SPICE limits junction voltages for the same reason).
+        g0 = 0.0
+        for i in range(n):
+            g0 += G[i] * G[i]
         fac = 1.0
-        if big > 1e12:
-            fac = 1e12 / big
+        xt = x + dx
+        for ls in range(12):
+            f[:] = 0.0
+            rhs(xt, t, u, p, s, sig, f)
+            g1 = 0.0
+            for i in range(n):
+                acc = -f[i]
+                for j in range(n):
+                    m = M[i, j]
+                    if m != 0.0:
+                        acc += m * (a0 * xt[j] + hist[j])
+                g1 += acc * acc
+            if np.isfinite(g1) and (g1 <= g0 or ls == 11 or g0 < 1e-300):
+                break
+            fac *= 0.5
+            for i in range(n):
+                xt[i] = x[i] + fac * dx[i]
         for i in range(n):
             x[i] += fac * dx[i]
         weights(x, scale, reltol, abstol, w)

@@ -418,12 +418,10 @@ def operating_point_state(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,
     for _ in range(8 * max(st.nsw, 1) + 2):
         xs, ok = st.solve_step(x, np.zeros(st.n), 0.0, t, u, s, sig, gmin=0.0, maxit=200)
         if not ok:
-            # gmin stepping
-            for g in (1e-3, 1e-6, 1e-9, 1e-12):
-                xs, ok = st.solve_step(x if not ok else xs, np.zeros(st.n), 0.0, t, u, s, sig,
-                                       gmin=g, maxit=200)
+            xs, ok = _op_homotopy(st, t, u, s, sig)
             if not ok:
-                raise SimulationError("operating point: Newton did not converge", t)
+                raise SimulationError("operating point: Newton did not converge (gmin and "
+                                      "source stepping failed); try .tran ... uic", t)
         x = xs
         st.scale = np.maximum(st.scale, np.abs(x))
         if not st.nsw:
@@ -456,6 +454,27 @@ def operating_point_state(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,
     names = ", ".join(w.name for w in st.sys.switches)
     raise SimulationError(f"operating point: no consistent mode for switched elements {names} "
                           "(they chatter between modes)", t)
+
+
+def _op_homotopy(st: Stepper, t, u, s, sig):
+    """gmin stepping, then source stepping (sources ramped from 0), as SPICE does."""
+    zero = np.zeros(st.n)
+    x = np.zeros(st.n)
+    ok = False
+    for g in (1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 0.0):
+        x_new, ok = st.solve_step(x, zero, 0.0, t, u, s, sig, gmin=g, maxit=200)
+        if not ok:
+            break
+        x = x_new
+    if ok:
+        return x, True
+    x = np.zeros(st.n)
+    for lam in np.linspace(0.0, 1.0, 41):
+        x_new, ok = st.solve_step(x, zero, 0.0, t, u * lam, s, sig, gmin=1e-12, maxit=200)
+        if not ok:
+            return x, False
+        x = x_new
+    return st.solve_step(x, zero, 0.0, t, u, s, sig, gmin=0.0, maxit=200)
 
 
 def check_regular(st: Stepper, x: np.ndarray, t: float, s, sig) -> None:
