@@ -4,9 +4,11 @@ matplotlib is imported only when plotting (:func:`plot`).
 """
 from .csvout import interpolate, read_csv_result, write_csv
 from .measure import MeasureValues, evaluate, format_measures, write_json
+from .spice_export import SpiceNetlist, export_spice, export_spice_netlist
 
 __all__ = ["evaluate", "format_measures", "write_json", "MeasureValues", "write_csv",
-           "read_csv_result", "interpolate", "plot"]
+           "read_csv_result", "interpolate", "plot", "export_spice", "export_spice_netlist",
+           "SpiceNetlist"]
 
 
 def plot(result, path, probes=None, **kwargs):
