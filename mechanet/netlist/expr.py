@@ -551,6 +551,8 @@ def to_sympy(text_or_ast: str | Expr, resolver: SympyResolver, loc: Loc | None =
 
     def conv(n: Node) -> Any:
         if isinstance(n, Num):
+            if float(n.value).is_integer() and abs(n.value) < 1e15:
+                return sp.Integer(int(n.value))
             return sp.Float(n.value)
         if isinstance(n, Name):
             low = n.name.lower()
