@@ -461,20 +461,24 @@ def _op_homotopy(st: Stepper, t, u, s, sig):
     zero = np.zeros(st.n)
     x = np.zeros(st.n)
     ok = False
-    for g in (1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 0.0):
+    # A node with no DC path (a free mass, a shaft with only an inertia) keeps the last gmin
+    # (1e-12), as SPICE's GMIN: its across variable is then 0 at the operating point.
+    for g in (1e-2, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12):
         x_new, ok = st.solve_step(x, zero, 0.0, t, u, s, sig, gmin=g, maxit=200)
         if not ok:
             break
         x = x_new
     if ok:
-        return x, True
+        x_new, ok0 = st.solve_step(x, zero, 0.0, t, u, s, sig, gmin=0.0, maxit=50)
+        return (x_new if ok0 else x), True
     x = np.zeros(st.n)
     for lam in np.linspace(0.0, 1.0, 41):
         x_new, ok = st.solve_step(x, zero, 0.0, t, u * lam, s, sig, gmin=1e-12, maxit=200)
         if not ok:
             return x, False
         x = x_new
-    return st.solve_step(x, zero, 0.0, t, u, s, sig, gmin=0.0, maxit=200)
+    x_new, ok = st.solve_step(x, zero, 0.0, t, u, s, sig, gmin=0.0, maxit=200)
+    return (x_new, True) if ok else (x, True)
 
 
 def check_regular(st: Stepper, x: np.ndarray, t: float, s, sig) -> None:
