@@ -327,3 +327,48 @@ def test_values_match_ngspice_on_its_own_waveforms(tmp_path):
     text = format_measures(ours)
     for name in ("vrms", "vmax", "vpp", "vat", "tw", "tfall", "tlast", "vf"):
         assert lines[name] in text
+
+
+def test_general_expressions_of_probes():
+    r = _result()
+    # power-like product and a function of a probe
+    got = ev(r, func="avg", expr="v(ramp)*i(xk)")["m"]       # 3t * -4t -> -12/3
+    assert got == pytest.approx(-4.0, rel=1e-5)
+    got = ev(r, func="avg", expr="abs(v(out))")["m"]
+    assert got == pytest.approx(2 * A / math.pi, rel=1e-5)
+    with pytest.raises(InputError, match="unknown name"):
+        ev(r, func="avg", expr="v(out)*bogus")
+
+
+E2E_DECK = """RC measures end to end
+V1 1 0 PULSE(0 1 0 1u 1u 10 20)
+R1 1 2 1k
+C1 2 0 1u
+.tran 10u 5m
+.meas tran vavg AVG v(2) FROM=1m TO=2m
+.meas tran vrms RMS v(2)
+.meas tran vmax MAX v(2)
+.meas tran vint INTEG v(2) FROM=0 TO=3m
+.meas tran vat FIND v(2) AT=1m
+.meas tran tw WHEN v(2)=0.5
+.meas tran vf FIND i(V1) WHEN v(2)=0.5
+.meas tran pw AVG par('v(2)*i(V1)')
+.end
+"""
+
+
+@pytest.mark.skipif(not have_ngspice(), reason="ngspice not installed")
+def test_end_to_end_netlist_measures_match_ngspice(tmp_path):
+    """Parse a deck with .meas lines, simulate with mechanet, evaluate: ngspice's values."""
+    import mechanet.api as mn
+
+    model = mn.loads(E2E_DECK, name="e2e.cir")
+    res = model.run()[0]
+    ours = evaluate(model.circuit.measures, res)
+    lines = _ngspice_measure_lines(run_ngspice_log(E2E_DECK, tmp_path, "e2e"))
+    assert set(lines) == set(ours)
+    for name, line in lines.items():
+        theirs = float(_LINE.match(line).group(2))
+        assert ours[name] == pytest.approx(theirs, rel=2e-3), name
+    text = format_measures(ours).splitlines()
+    assert [ln.split("=")[0] for ln in text] == [ln.split("=")[0] for ln in lines.values()]

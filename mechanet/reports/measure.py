@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, Loc
 from ..netlist.circuit import Measure
 from ..solvers.result import Result
 
@@ -95,12 +95,65 @@ def _probe_terms(text: str) -> list[tuple[float, str]] | None:
     return out or None
 
 
+_NP_FUNCS = {
+    "sqrt": np.sqrt, "exp": np.exp, "log": np.log, "ln": np.log, "log10": np.log10,
+    "sin": np.sin, "cos": np.cos, "tan": np.tan, "asin": np.arcsin, "acos": np.arccos,
+    "atan": np.arctan, "atan2": np.arctan2, "sinh": np.sinh, "cosh": np.cosh, "tanh": np.tanh,
+    "abs": np.abs, "min": np.minimum, "max": np.maximum, "pow": np.power, "floor": np.floor,
+    "ceil": np.ceil, "sgn": np.sign, "sign": np.sign,
+}
+
+
+def _expr_signal(result: Result, text: str, meas: Measure) -> np.ndarray:
+    """A general expression of probes (``par('v(a)*i(R1)')``), evaluated sample by sample
+    with the netlist's expression grammar (``v(node)``, ``v(a,b)``, ``i(element)``, ``time``)."""
+    from ..netlist import expr as ex
+
+    loc = meas.loc or Loc("<measure>", 1, 1)
+    try:
+        tree = ex.parse_expr(text, loc, behavioural=True).tree
+    except InputError as e:
+        raise InputError(f"measure '{meas.name}': cannot read the expression '{text}': "
+                         f"{e.message}", meas.loc, e.hint) from None
+    t = np.asarray(result.t, dtype=float)
+
+    def probe(name: str) -> np.ndarray:
+        return _signal(result, name, meas)
+
+    def ev(n):
+        if isinstance(n, ex.Num):
+            return np.full_like(t, n.value)
+        if isinstance(n, ex.Name):
+            low = n.name.lower()
+            if low in ("time", "t"):
+                return t
+            if low in ("pi", "e"):
+                return np.full_like(t, math.pi if low == "pi" else math.e)
+            raise InputError(f"measure '{meas.name}': unknown name '{n.name}' in '{text}'",
+                             meas.loc)
+        if isinstance(n, ex.Probe):
+            if n.func == "v" and len(n.args) == 2:
+                return probe(f"v({n.args[0]})") - probe(f"v({n.args[1]})")
+            return probe(f"{n.func}({n.args[0]})")
+        if isinstance(n, ex.Unary):
+            return -ev(n.x) if n.op == "-" else ev(n.x)
+        if isinstance(n, ex.Bin):
+            a, b = ev(n.a), ev(n.b)
+            with np.errstate(all="ignore"):
+                return {"+": np.add, "-": np.subtract, "*": np.multiply, "/": np.divide,
+                        "^": np.power, "**": np.power}[n.op](a, b)
+        if isinstance(n, ex.Call) and n.func in _NP_FUNCS:
+            with np.errstate(all="ignore"):
+                return _NP_FUNCS[n.func](*(ev(a) for a in n.args))
+        raise InputError(f"measure '{meas.name}': cannot evaluate '{text}'", meas.loc)
+
+    return np.asarray(ev(tree), dtype=float)
+
+
 def _signal(result: Result, text: str, meas: Measure) -> np.ndarray:
     terms = _probe_terms(text)
     if terms is None:
-        raise InputError(f"measure '{meas.name}': cannot read the expression '{text}'",
-                         meas.loc, hint="write a signal (v(out), vel(nut), F(Xk)), v(a,b), or "
-                         "a sum/difference of signals")
+        return _expr_signal(result, text, meas)
     y = np.zeros_like(result.t, dtype=float)
     for coef, name in terms:
         if not name:
@@ -329,7 +382,7 @@ def format_measures(values: dict[str, float], precision: int = 5,
             lines.append(f"{name:<20}=  {v:e}")
         else:
             lines.append(format_measure_line(name, d.func, v, d.frm, d.to, d.at, precision))
-    return "\n".join(lines) + ("\n" if lines else "")
+    return "\n".join(lines)
 
 
 def write_json(values: dict[str, float], path: str | Path) -> None:
