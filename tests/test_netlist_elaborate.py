@@ -71,7 +71,7 @@ def test_subckt_errors():
     e = err("t\n.subckt s a\nX1 a s\n.ends\nX0 n s\n")
     assert "recursive subcircuit: s -> s" in e.message and e.loc.line == 3
     e = err("t\n.subckt s a b\nR1 a b 1\n.ends\nX1 n s\n")
-    assert "has 2 ports" in e.message and (e.loc.line, e.loc.col) == (5, 6)
+    assert "has 2 ports (a b) but 1 node given" in e.message and (e.loc.line, e.loc.col) == (5, 6)
     e = err("t\n.subckt s a params: r=1\nR1 a 0 {r}\n.ends\nX1 n s q=2\n")
     assert "no parameter 'q'" in e.message and e.loc.col == 8
     e = err("t\nX1 a b stagee\n.subckt stage a b\nR1 a b 1\n.ends\n")
@@ -177,7 +177,7 @@ def test_mechanical_primitives_take_node_units():
 
 def test_pin_count_and_parameter_errors():
     e = err("t\nXm a b c mass m=1\n")
-    assert "mass has 1 ports" in e.message and e.loc.col == 10
+    assert "mass has 1 port (n) but 3 nodes given" in e.message and e.loc.col == 10
     e = err("t\nXg a gear ratio=2\n")
     assert "gear has 2 ports" in e.message
     e = err("t\nXm a mass mm=1\n")

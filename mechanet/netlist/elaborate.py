@@ -31,7 +31,8 @@ from .circuit import GROUND, Analysis, Circuit, Element, Measure, Waveform
 from .expr import Expr, Num, ParamDef, canonical, evaluate, parse_expr, resolve
 from .parser import (KV, DotCard, ElementCard, Group, Item, ModelCard, ParamCard, SubcktDef,
                      TitleCard, Word, item_text, is_literal)
-from .values import CONTROL, PARAM, SPICE_LINE, X_LINE, Quantity, fmt, read_value, to_unit
+from .values import (CONTROL, PARAM, SPICE_LINE, X_LINE, Quantity, fmt, read_value,
+                     split_number, to_unit)
 
 MAX_SUBCKT_DEPTH = 64
 PRIMITIVE_VALUE = {"R": "r", "L": "l", "C": "c", "E": "gain", "G": "gm", "F": "gain", "H": "r"}
@@ -231,6 +232,9 @@ class Elaborator:
                              "write a number or {expression}")
         if item.kind == "word" and is_literal(item.text):
             return _Raw(item.text, item.loc)
+        if item.kind == "word" and split_number(item.text) is not None \
+                and not any(op in item.text[1:] for op in "+-*/^"):
+            read_value(item.text, item.loc, None, PARAM)   # raises "not a number"
         loc = item.loc if item.kind == "word" else Loc(item.loc.file, item.loc.line,
                                                         item.loc.col + 1)
         ex = parse_expr(item.text, loc, behavioural)
@@ -462,10 +466,12 @@ class Elaborator:
         given = pos[:ref_i]
         if len(given) < nmin or len(given) > nports:
             want = f"{nmin}" if nmin == nports else f"{nmin} to {nports}"
-            raise InputError(f"{card.name.text}: {comp.keyword} has {want} ports ("
+            raise InputError(f"{card.name.text}: {comp.keyword} has {want} "
+                             f"port{'s' if nports > 1 else ''} ("
                              + " ".join(p.name + ("?" if p.default is not None else "")
                                         for p in comp.ports)
-                             + f") but {len(given)} nodes are given", ref.loc,
+                             + f") but {len(given)} node{'s' if len(given) != 1 else ''} "
+                             "given", ref.loc,
                              f"write {card.name.text} " + " ".join(p.name for p in comp.ports)
                              + f" {comp.keyword} ...")
         nodes = self._nodes(card, given, len(given), scope, "")
@@ -503,8 +509,10 @@ class Elaborator:
             raise InputError("subcircuits nested too deeply", ref.loc)
         if len(given) != len(sub.ports):
             raise InputError(f"{card.name.text}: subcircuit {sub.name.text} has "
-                             f"{len(sub.ports)} ports (" + " ".join(p.text for p in sub.ports)
-                             + f") but {len(given)} nodes are given", ref.loc,
+                             f"{len(sub.ports)} port{'s' if len(sub.ports) != 1 else ''} ("
+                             + " ".join(p.text for p in sub.ports)
+                             + f") but {len(given)} node{'s' if len(given) != 1 else ''} given",
+                             ref.loc,
                              f"see .subckt {sub.name.text} at {sub.loc}")
         nodes = self._nodes(card, given, len(given), scope, "")
         text = card.name.text

@@ -1,0 +1,42 @@
+"""Malformed netlists (tests/corpus/bad/*.cir): each must fail with an InputError at the line
+and column, and with the words, its header ``* expect: line=N col=C words="..."`` names."""
+from __future__ import annotations
+
+import glob
+import os
+import re
+import warnings
+
+import pytest
+
+from mechanet.errors import InputError
+from mechanet.netlist import load
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+BAD = sorted(glob.glob(os.path.join(HERE, "corpus", "bad", "*.cir")))
+HEADER = re.compile(r'^\* expect: line=(\d+) col=(\d+) words="([^"]*)"')
+
+
+def expectation(path: str) -> tuple[int, int, str]:
+    with open(path, encoding="utf-8") as f:
+        m = HEADER.match(f.readline())
+    assert m, f"{path}: first line must be * expect: line=N col=C words=\"...\""
+    return int(m.group(1)), int(m.group(2)), m.group(3)
+
+
+def test_corpus_is_large_enough():
+    assert len(BAD) >= 30
+
+
+@pytest.mark.parametrize("path", BAD, ids=[os.path.basename(p) for p in BAD])
+def test_bad_netlist(path):
+    line, col, words = expectation(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(InputError) as e:
+            load(path)
+    err = e.value
+    assert err.loc is not None, str(err)
+    assert (err.loc.line, err.loc.col) == (line, col), str(err)
+    assert err.loc.file == path, str(err)
+    assert words in err.message, str(err)
