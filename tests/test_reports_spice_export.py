@@ -312,3 +312,24 @@ def test_exported_switches_and_behavioural_sources_run(tmp_path):
     # the rectifier: v(b) <= max(v(a) - 0.7, 0), and near it while conducting
     assert np.max(out["v(b)"] - np.maximum(out["v(a)"] - 0.7, 0.0)) < 1e-3
     assert out["v(b)"].max() == pytest.approx(5 - 0.7, abs=0.05)
+
+
+@needs_ngspice
+def test_floating_inertias_are_held_at_rest_for_the_operating_point(tmp_path):
+    """Torque step on J1 geared 1:4 to J2, no DC path to ground: w_in = T*t/(J1 + 16*J2)."""
+    c = Circuit(title="floating gear train")
+    c.add(Element("Xt", "torque", ("in", "0"), waveform=Waveform("dc", (1.0,))))
+    c.add(Element("Xj1", "inertia", ("in",), {"j": 0.01}))
+    c.add(Element("Xg", "gear", ("in", "out"), {"ratio": 4.0}))
+    c.add(Element("Xj2", "inertia", ("out",), {"j": 2.5e-3}))
+    c.node_domains = {"in": "rotational", "out": "rotational"}
+    _tran(c, 1.0, 1e-3)
+    text = export_spice(c)
+    assert ".ic v(in)=0" in text and "no DC path" in text
+    out = run_ngspice(text, tmp_path, ["v(in)", "v(out)"])
+    t = out["time"]
+    np.testing.assert_allclose(out["v(in)"], t / 0.05, atol=1e-6)
+    np.testing.assert_allclose(out["v(out)"], 4 * t / 0.05, atol=1e-5)
+    # a damper to ground on one side gives the whole train a DC path: nothing is held
+    c.add(Element("Xd", "damper", ("out", "0"), {"b": 0.1}))
+    assert ".ic" not in export_spice(c)

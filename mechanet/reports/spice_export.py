@@ -502,11 +502,59 @@ class _Exporter:
                 notes.append(f"* option {k}={v} is not exported")
         return notes + ([".options " + " ".join(opts)] if opts else [])
 
+    def floating_groups(self) -> list[list[str]]:
+        """Groups of nodes with no DC path to node 0 (SPICE's operating point would be
+        singular): masses/inertias driven only by force sources, gears between them."""
+        parent: dict[str, str] = {n: n for n in self.c.nodes}
+        parent.setdefault(GROUND, GROUND)
+
+        def find(n: str) -> str:
+            while parent[n] != n:
+                parent[n] = parent[parent[n]]
+                n = parent[n]
+            return n
+
+        def join(a: str, b: str) -> None:
+            parent.setdefault(a, a)
+            parent.setdefault(b, b)
+            ra, rb = find(a), find(b)
+            if ra != rb:
+                parent[ra if ra != GROUND else rb] = rb if ra != GROUND else ra
+
+        for el in self.c.elements.values():
+            nd = list(el.nodes) + [GROUND] * 2
+            k = el.kind
+            if k in ("resistor", "inductor", "vsource", "diode", "sdiode", "bvsource", "vcvs",
+                     "ccvs", "spring", "coulomb", "clutch", *_FLOW_SOURCES,
+                     "gear", "lever", "screw", "rack"):
+                join(nd[0], nd[1])
+            elif k == "damper" and self.p(el, "b", 0.0) != 0:
+                join(nd[0], nd[1])
+            elif k == "transformer":
+                join(nd[0], nd[1])
+                join(nd[2], nd[3])
+            elif k == "pmsg":
+                for t in nd[1:4]:
+                    join(t, nd[4])
+        groups: dict[str, list[str]] = {}
+        for n in self.c.nodes:
+            if n != GROUND and find(n) != find(GROUND):
+                groups.setdefault(find(n), []).append(n)
+        return list(groups.values())
+
     def run(self) -> SpiceNetlist:
         for el in self.c.elements.values():
             self.element(el)
         ic = {self.node(n): float(v) for n, v in self.c.ic.items() if n != GROUND}
         ic.update({n: v for n, v in self.ic.items() if n not in ic})
+        held = []
+        for group in self.floating_groups():
+            if not any(self.node(n) in ic for n in group):
+                ic[self.node(group[0])] = 0.0
+                held.append(self.node(group[0]))
+        if held:
+            self.note("  no DC path to node 0 from " + ", ".join(held) + " (only masses/"
+                      "inertias and sources): .ic holds it at rest (0) for the operating point")
         title = (self.c.title or "mechanet circuit").splitlines()[0]
         head = [f"* {title}",
                 f"* exported by mechanet from {self.c.source} (mobility analogy: velocity/"
