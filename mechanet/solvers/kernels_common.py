@@ -32,12 +32,32 @@ def jit_enabled() -> bool:
 
 
 def njit(fn):
+    """Decorator used by generated kernel modules: compiles when the JIT is enabled at the
+    time the module is executed (kernel modules are loaded once per mode)."""
     if jit_enabled():
         return numba.njit(cache=True)(fn)
     return fn
 
 
-@njit
+def sources_for_mode():
+    """The ``sources`` routine matching the current JIT setting (generated modules bind it)."""
+    if not jit_enabled():
+        return sources
+    global _JIT_NS
+    if _JIT_NS is None:
+        import types
+
+        ns = dict(globals())
+        for name in ("pwl_eval", "wave", "sources"):
+            fn = globals()[name]
+            ns[name] = numba.njit(cache=True)(types.FunctionType(fn.__code__, ns, name))
+        _JIT_NS = ns
+    return _JIT_NS["sources"]
+
+
+_JIT_NS = None
+
+
 def pwl_eval(tt, yy, off, n, t, order):
     if order >= 2 or n == 0:
         return 0.0
@@ -59,7 +79,6 @@ def pwl_eval(tt, yy, off, n, t, order):
     return yy[off + lo] + slope * (t - tt[off + lo])
 
 
-@njit
 def wave(k, a, tt, yy, off, n, rep, der, scale, t, order):
     """d^order/dt^order of waveform (k, a) at time t."""
     if der:
@@ -116,7 +135,6 @@ def wave(k, a, tt, yy, off, n, rep, der, scale, t, order):
     return 0.0
 
 
-@njit
 def sources(t, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u):
     ns = wk.shape[0]
     for j in range(ns):
