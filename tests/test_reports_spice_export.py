@@ -333,3 +333,21 @@ def test_floating_inertias_are_held_at_rest_for_the_operating_point(tmp_path):
     # a damper to ground on one side gives the whole train a DC path: nothing is held
     c.add(Element("Xd", "damper", ("out", "0"), {"b": 0.1}))
     assert ".ic" not in export_spice(c)
+
+
+def test_behavioural_expression_translation():
+    c = Circuit(title="b")
+    c.add(Element("V1", "vsource", ("e", "0")))
+    c.add(Element("Xv", "velocity", ("X1.n", "0")))
+    c.add(Element("B1", "bvsource", ("o", "0"),
+                  expr="e*v(e) + sin(v(o,e))*sign(i(V1)) + vel(X1.n)*i(Xv)"))
+    c.add(Element("G1", "vccs", ("o", "0", "e", "0"), {"gm": 1.0}, expr="v(e)^2"))
+    text = export_spice(c)
+    assert ("B1 o 0 V=2.71828182846*v(e) + sin(v(o,e))*sgn(i(V1)) + v(X1_n)*(-i(V_Xv))"
+            in text)
+    assert "B_G1 o 0 I=v(e)^2" in text
+    bad = Circuit(title="b")
+    bad.add(Element("R1", "resistor", ("a", "0"), {"r": 1.0}))
+    bad.add(Element("B1", "bisource", ("a", "0"), expr="i(R1)"))
+    with pytest.raises(InputError, match="R1"):
+        export_spice(bad)

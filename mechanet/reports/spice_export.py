@@ -195,16 +195,21 @@ class _Exporter:
             if fn == "sign":
                 return f"sgn({m.group(2)})"
             return m.group(0)
-        out = text
-        for _ in range(8):     # nested calls: probes are innermost, functions around them
-            new = _PROBE.sub(lambda m: probe(m) if m.group(1).lower() in _ACROSS | _THROUGH
-                             else m.group(0), out)
-            if new == out:
-                break
-            out = new
-        out = re.sub(r"\bsign\s*\(", "sgn(", out, flags=re.I)
-        out = re.sub(r"(?<![\w.])e(?![\w(])", _num(math.e), out)
-        return out
+        # Probes have no nested parentheses: translate them, and the rest piece by piece.
+        pieces, pos = [], 0
+        for m in _PROBE.finditer(text):
+            if m.group(1).lower() not in _ACROSS | _THROUGH:
+                continue
+            pieces.append(self._expr_rest(text[pos:m.start()]))
+            pieces.append(probe(m))
+            pos = m.end()
+        pieces.append(self._expr_rest(text[pos:]))
+        return "".join(pieces)
+
+    @staticmethod
+    def _expr_rest(text: str) -> str:
+        text = re.sub(r"\bsign\s*\(", "sgn(", text, flags=re.I)
+        return re.sub(r"(?<![\w.])e(?![\w(])", _num(math.e), text)
 
     def _expr_node(self, el: Element, name: str) -> str:
         if name == GROUND:
