@@ -73,8 +73,12 @@ def run_ngspice(tstop, tstep, reltol):
         deck = Path(d) / "gen.cir"
         deck.write_text(NGSPICE.format(tstop=tstop, tstep=tstep, reltol=reltol, out=out))
         c0 = time.perf_counter()
-        subprocess.run(["ngspice", "-b", str(deck)], check=True, capture_output=True)
+        # ngspice -b exits 1 when a deck has a .control block but no .print; the data file
+        # is what matters.
+        log = subprocess.run(["ngspice", "-b", str(deck)], capture_output=True, text=True)
         dt = time.perf_counter() - c0
+        if not out.exists():
+            raise SystemExit(f"ngspice failed:\n{log.stdout}\n{log.stderr}")
         data = np.loadtxt(out)
     return dt, data[:, 0], data[:, 1]
 

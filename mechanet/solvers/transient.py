@@ -331,6 +331,7 @@ class Transient:
         bps = np.array([b for b in st.src.breakpoints(tstop) if b > t0] or [2 * tstop + 1.0])
         x = self.initial_state()
         st.scale = np.abs(x)
+        check_regular(st, x, t0, self.s, self.sig)
         T, X, DX = [np.array([t0])], [x[None, :].copy()], [None]
         t = t0
         if st.nsw:
