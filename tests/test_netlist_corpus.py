@@ -40,3 +40,16 @@ def test_bad_netlist(path):
     assert (err.loc.line, err.loc.col) == (line, col), str(err)
     assert err.loc.file == path, str(err)
     assert words in err.message, str(err)
+
+
+@pytest.mark.parametrize("path", BAD, ids=[os.path.basename(p) for p in BAD])
+def test_bad_netlist_cli_exit_code(path, capsys):
+    """The CLI prints file:line:col: error: ... and exits 2, never a traceback."""
+    from mechanet.cli import main
+
+    line, col, words = expectation(path)
+    assert main(["check", path]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:{line}:{col}: error:" in err, err
+    assert words in err
+    assert "Traceback" not in err and "internal error" not in err
