@@ -7,6 +7,8 @@ out of its second node.
 """
 from __future__ import annotations
 
+import sympy as sp
+
 from .base import Component, Param, Port
 
 _ANY2 = (Port("p", "any"), Port("n", "any"))
@@ -62,7 +64,8 @@ def _isource(el, b):
 
 
 def _diode(el, b):
-    """Exponential junction i = IS*(exp(v/(N*Vt)) - 1) with optional series RS."""
+    """Exponential junction i = IS*(exp(vj/(N*Vt)) - 1) with optional series RS.  The junction
+    voltage vj is an unknown with SPICE's Newton step limiting."""
     anode = 0
     if b.p("rs") != 0:
         j = b.internal_node("junction")
@@ -70,11 +73,13 @@ def _diode(el, b):
         b.flow(0, j, vrs / b.p("rs"))
         b.loss(vrs * vrs / b.p("rs"))
         anode = j
-    vd = b.v(anode) - b.v(1)
-    i = b.p("is") * (b.limexp(vd / (b.p("n") * VT_300K)) - 1) + b.gmin * vd
+    nvt = b.p("n") * VT_300K
+    vj = b.junction("vj", nvt, nvt * sp.log(nvt / (sp.sqrt(2) * b.p("is"))))
+    b.eq(vj - (b.v(anode) - b.v(1)))
+    i = b.p("is") * (b.limexp(vj / nvt) - 1) + b.gmin * vj
     b.flow(anode, 1, i)
     b.through(i)
-    b.loss(vd * i)
+    b.loss(vj * i)
 
 
 def _sdiode(el, b):

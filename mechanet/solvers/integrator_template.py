@@ -3,6 +3,13 @@ where ``rhs``, ``jac`` and ``sw`` are defined).  numba-compatible Python: see ke
 
 TEMPLATE = r'''
 
+# Newton stops when the weighted update is below this fraction of the error tolerance.
+NEWTON_TOL = 0.1
+# Backtracking on the residual norm (off: junction limiting does that job, as in SPICE).
+LINE_SEARCH = False
+# Refresh the Jacobian at every iteration.
+FULL_NEWTON = False
+
 @njit
 def weights(x, scale, reltol, abstol, w):
     for i in range(x.shape[0]):
@@ -13,70 +20,129 @@ def weights(x, scale, reltol, abstol, w):
 
 
 @njit
-def newton(x, hist, a0, t, u, p, s, sig, M, scale, reltol, abstol, f, J, w, maxit, stats):
-    """Newton on M*(a0*x + hist) = f(x, t); x is updated in place.  Returns True if converged."""
+def residual(x, a0, hist, t, u, p, s, sig, M, f, G):
+    """G = M*(a0*x + hist) - f(x, t); returns |G|^2."""
+    n = x.shape[0]
+    f[:] = 0.0
+    rhs(x, t, u, p, s, sig, f)
+    v = np.empty(n)
+    for i in range(n):
+        v[i] = a0 * x[i] + hist[i]
+    mdot(v, p, G)
+    g2 = 0.0
+    for i in range(n):
+        G[i] -= f[i]
+        g2 += G[i] * G[i]
+    return g2
+
+
+@njit
+def limit_junctions(x, dx, lim):
+    """SPICE's pnjlim on the update dx of each junction voltage: logarithmic damping above
+    vcrit.  Returns True if any update was limited."""
+    limited = False
+    for k in range(lim.shape[0]):
+        j = int(lim[k, 0])
+        vt = lim[k, 1]
+        vold = x[j]
+        vnew = vold + dx[j]
+        if vnew > lim[k, 2] and abs(vnew - vold) > 2.0 * vt:
+            if vold > 0.0:
+                arg = 1.0 + (vnew - vold) / vt
+                if arg > 0.0:
+                    vnew = vold + vt * math.log(arg)
+                else:
+                    vnew = lim[k, 2]
+            else:
+                vnew = vt * math.log(vnew / vt)
+            dx[j] = vnew - vold
+            limited = True
+    return limited
+
+
+@njit
+def newton(x, hist, a0, t, u, p, s, sig, M, scale, reltol, abstol, f, J, w, lim, maxit,
+           stats):
+    """Newton on M*(a0*x + hist) = f(x, t); x is updated in place.  Returns True if converged.
+
+    The Jacobian is factored on the first iteration and refreshed only when convergence is
+    slow or the line search had to shorten the step (simplified Newton).  Backtracking on the
+    residual norm keeps exponential junctions far from the solution from overshooting (SPICE
+    limits junction voltages for the same reason)."""
     n = x.shape[0]
     G = np.empty(n)
+    Gt = np.empty(n)
     A = np.empty((n, n))
-    weights(x, scale, reltol, abstol, w)
+    piv = np.zeros(n, dtype=np.int64)
+    dx = np.empty(n)
+    xt = np.empty(n)
+    g0 = residual(x, a0, hist, t, u, p, s, sig, M, f, G)
+    refresh = True
+    conv_prev = 0.0
     for it in range(maxit):
-        f[:] = 0.0
-        J[:, :] = 0.0
-        rhs(x, t, u, p, s, sig, f)
-        jac(x, t, u, p, s, sig, J)
-        for i in range(n):
-            acc = -f[i]
-            for j in range(n):
-                m = M[i, j]
-                if m != 0.0:
-                    acc += m * (a0 * x[j] + hist[j])
-                A[i, j] = a0 * m - J[i, j]
-            G[i] = -acc
         stats[2] += 1
-        ok = True
-        try:
-            dx = np.linalg.solve(A, G)
-        except Exception:
-            ok = False
-            dx = G
-        if not ok:
-            return False
+        if refresh:
+            J[:, :] = 0.0
+            jac(x, t, u, p, s, sig, J)
+            for i in range(n):
+                for j in range(n):
+                    A[i, j] = a0 * M[i, j] - J[i, j]
+            if not lu_factor(A, piv):
+                return False
+            refresh = False
+        for i in range(n):
+            dx[i] = -G[i]
+        lu_solve(A, piv, dx)
         for i in range(n):
             if not np.isfinite(dx[i]):
                 return False
-        # Backtracking on the residual norm: exponential junctions far from the solution
-        # would otherwise overshoot (SPICE limits junction voltages for the same reason).
-        g0 = 0.0
-        for i in range(n):
-            g0 += G[i] * G[i]
+        limited = limit_junctions(x, dx, lim)
         fac = 1.0
-        xt = x + dx
-        for ls in range(12):
-            f[:] = 0.0
-            rhs(xt, t, u, p, s, sig, f)
-            g1 = 0.0
-            for i in range(n):
-                acc = -f[i]
-                for j in range(n):
-                    m = M[i, j]
-                    if m != 0.0:
-                        acc += m * (a0 * xt[j] + hist[j])
-                g1 += acc * acc
-            if np.isfinite(g1) and (g1 <= g0 or ls == 11 or g0 < 1e-300):
-                break
-            fac *= 0.5
-            for i in range(n):
-                xt[i] = x[i] + fac * dx[i]
         for i in range(n):
-            x[i] += fac * dx[i]
-        weights(x, scale, reltol, abstol, w)
+            xt[i] = x[i] + dx[i]
+        weights(xt, scale, reltol, abstol, w)
         conv = 0.0
         for i in range(n):
-            v = abs(dx[i]) * fac * w[i]
+            v = abs(dx[i]) * w[i]
             if v > conv:
                 conv = v
-        if conv < 1e-2:
+        if conv < NEWTON_TOL and not limited:
+            # converged: the update is far below the error tolerance (the residual may be at
+            # round-off level, where a norm comparison means nothing)
+            x[:] = xt
             return True
+        g1 = residual(xt, a0, hist, t, u, p, s, sig, M, f, Gt)
+        if LINE_SEARCH and not limited:
+            for ls in range(12):
+                if np.isfinite(g1) and (g1 <= g0 or g0 < 1e-300):
+                    break
+                fac *= 0.5
+                for i in range(n):
+                    xt[i] = x[i] + fac * dx[i]
+                g1 = residual(xt, a0, hist, t, u, p, s, sig, M, f, Gt)
+        if not np.isfinite(g1):
+            return False
+        x[:] = xt
+        G[:] = Gt
+        g0 = g1
+        if not limited and fac == 1.0 and it > 0:
+            # Residual test as SPICE's: every balance satisfied to abstol.  It converges steps
+            # where the update is large only along a nearly singular direction (a node held
+            # by nothing but blocking junctions), which the update test would never accept.
+            gmax = 0.0
+            for i in range(n):
+                if abs(G[i]) > gmax:
+                    gmax = abs(G[i])
+            if gmax < abstol:
+                return True
+        conv *= fac
+        if limited:
+            refresh = True
+            conv_prev = conv
+            continue
+        if FULL_NEWTON or fac < 1.0 or (it > 0 and conv > 0.3 * conv_prev):
+            refresh = True
+        conv_prev = conv
     return False
 
 
@@ -113,7 +179,7 @@ def margins(x, t, u, p, s, sig, sw_i, sw_diode, scale, vscale, abstol, swbuf, g)
 
 @njit
 def bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol, f, J, w,
-             diff, xn, dxn, stats):
+             diff, xn, dxn, lim, stats):
     """One BDF step of size h from (t, x) (x_prev = xp, previous step hp).  Result in xn, its
     derivative estimate in dxn.  Returns (ok, err) with err the weighted LTE estimate."""
     n = x.shape[0]
@@ -134,8 +200,22 @@ def bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol, f, 
                 xn[i] = x[i] + (x[i] - xp[i]) * (h / hp)
             else:
                 xn[i] = x[i]
+    if lim.shape[0] > 0:
+        # the extrapolated junction voltages are limited like a Newton update
+        step = xn - x
+        limit_junctions(x, step, lim)
+        for i in range(n):
+            xn[i] = x[i] + step[i]
     pred = xn.copy()
-    ok = newton(xn, hist, a0, t + h, u, p, s, sig, M, scale, reltol, abstol, f, J, w, 30, stats)
+    ok = newton(xn, hist, a0, t + h, u, p, s, sig, M, scale, reltol, abstol, f, J, w, lim, 10,
+                stats)
+    if not ok and hp > 0.0:
+        # The extrapolated start can put an exponential junction far into forward bias, where
+        # Newton creeps back one thermal voltage per iteration; restart from the last
+        # accepted (consistent) state instead before giving up on this step size.
+        xn[:] = x
+        ok = newton(xn, hist, a0, t + h, u, p, s, sig, M, scale, reltol, abstol, f, J, w, lim,
+                    10, stats)
     for i in range(n):
         dxn[i] = a0 * xn[i] + hist[i]
     if not ok:
@@ -164,7 +244,7 @@ def bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol, f, 
 
 @njit
 def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abstol,
-            wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, bps, sw_i, sw_diode,
+            wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, bps, sw_i, sw_diode, lim,
             T, X, DX, stats):
     """Integrate from state (t, h, hp, order, hmax, hmin, htiny, nrec, bp_index) until t_end,
     an event or a full output buffer.  Returns a code: 0 reached t_end, 1 event (x is the state
@@ -210,7 +290,7 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
             hit_bp = True
         sources(t + h, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
         ok, err = bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol,
-                           f, J, w, diff, xn, dxn, stats)
+                           f, J, w, diff, xn, dxn, lim, stats)
         if (not ok) or err > 1.0:
             stats[1] += 1
             if not ok:
@@ -220,6 +300,8 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
                 if fac < 0.2:
                     fac = 0.2
                 h *= fac
+            if not ok:
+                stats[3] += 1
             if h < hmin:
                 code = 3 if ok else 4
                 break
@@ -255,7 +337,7 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
                         cand = 0.5 * (lo + hi)
                     sources(t + cand, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
                     okm, errm = bdf_step(x, xp, hp, cand, order, t, u, p, s, sig, M, scale,
-                                         reltol, abstol, f, J, w, diff, xm, dxm, stats)
+                                         reltol, abstol, f, J, w, diff, xm, dxm, lim, stats)
                     if not okm:
                         hi = cand
                         continue

@@ -39,20 +39,91 @@ def njit(fn):
     return fn
 
 
-def sources_for_mode():
-    """The ``sources`` routine matching the current JIT setting (generated modules bind it)."""
+def routines_for_mode() -> dict:
+    """``sources``, ``lu_factor`` and ``lu_solve`` matching the current JIT setting (generated
+    modules bind them when they are executed).  As Python, the LU routines call LAPACK through
+    scipy; compiled, they are the loops below (no call overhead for small dense systems)."""
     if not jit_enabled():
-        return sources
+        return {"sources": sources, "lu_factor": _lu_factor_lapack, "lu_solve": _lu_solve_lapack}
     global _JIT_NS
     if _JIT_NS is None:
         import types
 
         ns = dict(globals())
-        for name in ("pwl_eval", "wave", "sources"):
+        for name in ("pwl_eval", "wave", "sources", "lu_factor", "lu_solve"):
             fn = globals()[name]
             ns[name] = numba.njit(cache=True)(types.FunctionType(fn.__code__, ns, name))
         _JIT_NS = ns
-    return _JIT_NS["sources"]
+    return {k: _JIT_NS[k] for k in ("sources", "lu_factor", "lu_solve")}
+
+
+def lu_factor(A, piv):
+    """In-place LU with partial pivoting (LAPACK getrf convention for piv).  False if a pivot
+    is zero or not finite (singular matrix)."""
+    n = A.shape[0]
+    for k in range(n):
+        p = k
+        amax = abs(A[k, k])
+        for i in range(k + 1, n):
+            v = abs(A[i, k])
+            if v > amax:
+                amax = v
+                p = i
+        if not (amax > 0.0) or not np.isfinite(amax):
+            return False
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                tmp = A[k, j]
+                A[k, j] = A[p, j]
+                A[p, j] = tmp
+        inv = 1.0 / A[k, k]
+        for i in range(k + 1, n):
+            lik = A[i, k] * inv
+            A[i, k] = lik
+            if lik != 0.0:
+                for j in range(k + 1, n):
+                    A[i, j] -= lik * A[k, j]
+    return True
+
+
+def lu_solve(A, piv, b):
+    """Solve with the factors of lu_factor, b overwritten by the solution."""
+    n = A.shape[0]
+    for k in range(n):
+        p = piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        acc = b[i]
+        for j in range(i):
+            acc -= A[i, j] * b[j]
+        b[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, n):
+            acc -= A[i, j] * b[j]
+        b[i] = acc / A[i, i]
+
+
+def _lu_factor_lapack(A, piv):
+    from scipy.linalg import lapack
+
+    lu, p, info = lapack.dgetrf(A)
+    if info != 0 or not np.all(np.isfinite(lu)):
+        return False
+    A[:, :] = lu
+    piv[:] = p
+    return True
+
+
+def _lu_solve_lapack(A, piv, b):
+    from scipy.linalg import lapack
+
+    x, info = lapack.dgetrs(A, piv, b)
+    b[:] = x
 
 
 _JIT_NS = None

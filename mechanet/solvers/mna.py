@@ -100,6 +100,7 @@ class System:
     node_index: dict[str, int]
     structural: dict[str, float] = field(default_factory=dict)
     integrators: list[tuple[int, int]] = field(default_factory=list)  # (unknown, row)
+    limiters: list[tuple[int, sp.Expr, sp.Expr]] = field(default_factory=list)  # (x, vt, vcrit)
 
     @property
     def n(self) -> int:
@@ -108,6 +109,7 @@ class System:
     def structure_key(self) -> str:
         """Identity of what the compiled kernels depend on (not parameter values)."""
         return sp.srepr((self.M, self.f, self.x, self.params, [s.u for s in self.sources],
+                         self.limiters,
                          [(w.v, w.i) for w in self.switches], sorted(self.outputs),
                          [(e.element, e.kind, e.label, e.expr) for e in self.energy]))
 
@@ -143,6 +145,14 @@ class Builder:
 
     def unknown(self, tag: str, differential: bool = False) -> sp.Symbol:
         return self._a.new_unknown(f"{self.el.name}.{tag}")
+
+    def junction(self, tag: str, vt, vcrit) -> sp.Symbol:
+        """An unknown junction voltage whose Newton updates are limited as SPICE limits pn
+        junctions (``vt``: n*kT/q, ``vcrit``: where the exponential takes off), so that an
+        iterate never lands far into forward bias."""
+        x = self._a.new_unknown(f"{self.el.name}.{tag}")
+        self._a.limiters.append((x, sp.sympify(vt), sp.sympify(vcrit)))
+        return x
 
     def integrator(self, tag: str, rate) -> sp.Symbol:
         """A kinematic state x with dx/dt = rate (rotor angle, position).  It has no DC
@@ -261,6 +271,7 @@ class _Assembly:
         self.refs: dict[str, sp.Symbol] = {}
         self.internal_domains: dict[str, str] = {}
         self.integrators: list[tuple[int, int]] = []
+        self.limiters: list[tuple[sp.Symbol, sp.Expr, sp.Expr]] = []
         self.kcl_row: dict[str, int] = {}
         for node in circuit.nodes:
             if node != GROUND:
@@ -424,7 +435,8 @@ def assemble(circuit: Circuit, fixed_nodes: dict[str, sp.Expr] | None = None) ->
     return System(circuit, asm.x, dx, asm.names, asm.units, M, f, asm.params, asm.param_keys,
                   asm.param_values, list(asm.sources.values()), asm.switches, asm.s, asm.sig,
                   outputs, energy, dict(asm.node_index), asm.structural,
-                  [(var, len(asm.kcl) + row) for var, row in asm.integrators])
+                  [(var, len(asm.kcl) + row) for var, row in asm.integrators],
+                  [(asm.x.index(x), vt, vc) for x, vt, vc in asm.limiters])
 
 
 def format_equations(system: System, latex: bool = False) -> str:

@@ -197,8 +197,10 @@ class Transient:
         self.sig = np.zeros(n)
         self.events: list[tuple[float, str, str, str]] = []
         self.impact = 0.0
-        self.stats = np.zeros(3, dtype=np.int64)  # steps, rejected, newton iterations
+        self.stats = np.zeros(4, dtype=np.int64)  # steps, rejected, newton its, newton failures
         self.wf = encode_waveforms([src.waveform for src in system.sources])
+        self.lim = np.zeros((len(system.limiters), 3))
+        kernels.limits(self.st.p, self.lim)
         self._f = np.zeros(self.st.n)
         self._J = np.zeros((self.st.n, self.st.n))
         self._w = np.zeros(self.st.n)
@@ -225,7 +227,8 @@ class Transient:
         u = self._src(t + h)
         x1 = x.copy()
         ok = self.k.newton(x1, -x / h, 1.0 / h, t + h, u, st.p, s, sig, st.M, st.scale,
-                           st.reltol, st.abstol, self._f, self._J, self._w, 30, self.stats)
+                           st.reltol, st.abstol, self._f, self._J, self._w, self.lim, 30,
+                           self.stats)
         self.last_dx = (x1 - x) / h
         return x1, ok, u
 
@@ -355,8 +358,8 @@ class Transient:
             state[7] = 0
             code = self.k.advance(x, xp, state, min(t_goal, tstop), st.p, self.s, self.sig,
                                   st.M, st.diff, st.scale, st._vscale, st.reltol, st.abstol,
-                                  *self.wf, bps, st.sw_i, st.sw_diode, bufT, bufX, bufD,
-                                  self.stats)
+                                  *self.wf, bps, st.sw_i, st.sw_diode, self.lim, bufT, bufX,
+                                  bufD, self.stats)
             nrec = int(state[7])
             if nrec:
                 T.append(bufT[:nrec].copy())
@@ -406,7 +409,8 @@ class Transient:
         Xarr = np.concatenate(X).T
         DXarr = np.concatenate(DX).T
         stats = {"steps": int(self.stats[0]), "rejected": int(self.stats[1]),
-                 "events": len(self.events), "newton": int(self.stats[2])}
+                 "events": len(self.events), "newton": int(self.stats[2]),
+                 "newton_failures": int(self.stats[3])}
         return Tarr, Xarr, DXarr, mode_log, stats
 
 
