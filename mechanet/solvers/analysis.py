@@ -210,8 +210,7 @@ def _source_matrix(system: System, kernels, T: np.ndarray) -> np.ndarray:
     U = np.zeros((len(T), 3 * ns))
     if ns:
         wf = encode_waveforms([s.waveform for s in system.sources])
-        for j, t in enumerate(T):
-            kernels.sources(float(t), *wf, U[j])
+        kernels.sources_many(np.ascontiguousarray(T, dtype=float), *wf, U)
     return U.T
 
 

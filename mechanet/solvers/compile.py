@@ -30,7 +30,7 @@ from .integrator_template import TEMPLATE
 from .kernels_common import jit_enabled
 from .mna import System, T
 
-CACHE_VERSION = "20"
+CACHE_VERSION = "21"
 
 
 def cache_dir() -> Path:
@@ -97,7 +97,8 @@ from math import sin, cos, tan, exp, log, sqrt, fabs, pi, atan, atan2, asin, aco
 import numpy as np
 from mechanet.solvers.kernels_common import njit, routines_for_mode
 _r = routines_for_mode()
-sources, lu_factor, lu_solve = _r["sources"], _r["lu_factor"], _r["lu_solve"]
+sources, sources_many = _r["sources"], _r["sources_many"]
+lu_factor, lu_solve = _r["lu_factor"], _r["lu_solve"]
 
 @njit
 def limexp(a):

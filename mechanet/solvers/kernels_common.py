@@ -44,17 +44,18 @@ def routines_for_mode() -> dict:
     modules bind them when they are executed).  As Python, the LU routines call LAPACK through
     scipy; compiled, they are the loops below (no call overhead for small dense systems)."""
     if not jit_enabled():
-        return {"sources": sources, "lu_factor": _lu_factor_lapack, "lu_solve": _lu_solve_lapack}
+        return {"sources": sources, "sources_many": sources_many,
+                "lu_factor": _lu_factor_lapack, "lu_solve": _lu_solve_lapack}
     global _JIT_NS
     if _JIT_NS is None:
         import types
 
         ns = dict(globals())
-        for name in ("pwl_eval", "wave", "sources", "lu_factor", "lu_solve"):
+        for name in ("pwl_eval", "wave", "sources", "sources_many", "lu_factor", "lu_solve"):
             fn = globals()[name]
             ns[name] = numba.njit(cache=True)(types.FunctionType(fn.__code__, ns, name))
         _JIT_NS = ns
-    return {k: _JIT_NS[k] for k in ("sources", "lu_factor", "lu_solve")}
+    return {k: _JIT_NS[k] for k in ("sources", "sources_many", "lu_factor", "lu_solve")}
 
 
 def lu_factor(A, piv):
@@ -212,6 +213,12 @@ def sources(t, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u):
         for order in range(3):
             u[order * ns + j] = wave(wk[j], wa[j], wt, wy, woff[j], wlen[j], wrep[j], wder[j],
                                      wscale[j], t, order)
+
+
+def sources_many(T, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, U):
+    """Source values at every time point: U[j, :] = sources(T[j]) (post-processing)."""
+    for j in range(T.shape[0]):
+        sources(T[j], wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, U[j])
 
 
 def encode_waveforms(wfs) -> tuple:
