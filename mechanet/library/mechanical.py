@@ -87,7 +87,7 @@ def transformer_stamp(b, p1, n1, p2, n2, n):
     """Ideal two-port: across2 = n*across1, through1 = -n*through2 (lossless).
 
     through2 is the through variable entering port p2 (and leaving at n2)."""
-    i2 = b.unknown("i2")
+    i2 = b.unknown("i2", port=p2 if isinstance(p2, int) else 0)
     b.eq((b.v(p2) - b.v(n2)) - n * (b.v(p1) - b.v(n1)))
     b.flow(p2, n2, i2)
     b.flow(p1, n1, -n * i2)

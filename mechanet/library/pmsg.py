@@ -32,7 +32,7 @@ def _pmsg(el, b):
     torque = 0
     conv = 0
     for k, phase in enumerate(PHASES):
-        i = b.unknown(f"i{'abc'[k]}", differential=(li != 0))
+        i = b.unknown(f"i{'abc'[k]}", differential=(li != 0), unit="A")
         s = sp.sin(th_e - phase)
         emf = ke * w * s
         vk = b.v(1 + k) - b.v(4)

@@ -143,14 +143,24 @@ class Builder:
         """Runtime parameter symbol (or a structural constant)."""
         return self._a.param(self.el, self.component, name)
 
-    def unknown(self, tag: str, differential: bool = False) -> sp.Symbol:
-        return self._a.new_unknown(f"{self.el.name}.{tag}")
+    def unknown(self, tag: str, differential: bool = False, unit: str | None = None,
+                port: int = 0) -> sp.Symbol:
+        """A new unknown; its unit defaults to the through unit of ``port``'s domain."""
+        x = self._a.new_unknown(f"{self.el.name}.{tag}")
+        if unit is None:
+            from ..analogies import DOMAINS
+
+            node = self.el.nodes[port] if port < len(self.el.nodes) else GROUND
+            unit = DOMAINS[self._a.domain_of(node)].through_unit if node != GROUND else ""
+        self._a.units[-1] = unit
+        return x
 
     def junction(self, tag: str, vt, vcrit) -> sp.Symbol:
         """An unknown junction voltage whose Newton updates are limited as SPICE limits pn
         junctions (``vt``: n*kT/q, ``vcrit``: where the exponential takes off), so that an
         iterate never lands far into forward bias."""
         x = self._a.new_unknown(f"{self.el.name}.{tag}")
+        self._a.units[-1] = "V"
         self._a.limiters.append((x, sp.sympify(vt), sp.sympify(vcrit)))
         return x
 
@@ -158,6 +168,8 @@ class Builder:
         """A kinematic state x with dx/dt = rate (rotor angle, position).  It has no DC
         operating point of its own: .op keeps it at its initial value."""
         x = self._a.new_unknown(f"{self.el.name}.{tag}")
+        self._a.units[-1] = "m" if self._a.domain_of(self.el.nodes[0]) == "translational" \
+            else "rad"
         row = self.eq(self.d(x) - rate)
         self._a.integrators.append((self._a.x.index(x), row))  # row: index in eqs
         return x
@@ -273,6 +285,7 @@ class _Assembly:
         self.integrators: list[tuple[int, int]] = []
         self.limiters: list[tuple[sp.Symbol, sp.Expr, sp.Expr]] = []
         self.kcl_row: dict[str, int] = {}
+        self.node_of: dict[sp.Symbol, str] = {}
         for node in circuit.nodes:
             if node != GROUND:
                 self.across(node, create=True)
@@ -289,7 +302,11 @@ class _Assembly:
                 raise StructuralError(f"unknown node '{node}'")
             if domain:
                 self.internal_domains[node] = domain
-            sym = self.new_unknown(f"v({node})", node=node)
+            from ..analogies import DOMAINS
+
+            sym = self.new_unknown(f"{DOMAINS[self.domain_of(node)].across.lower()}({node})",
+                                   node=node)
+            self.node_of[sym] = node
             idx = self.node_index[node] = len(self.x) - 1
             self.kcl_row[node] = len(self.kcl)
             self.kcl.append(sp.Integer(0))
@@ -356,8 +373,7 @@ class _Assembly:
                 coeff = sp.diff(expr, sym)
                 if coeff.free_symbols & set(self.dsym):
                     raise StructuralError("ddt() of an expression not linear in the unknowns")
-                name = self.names[self.x.index(sym)]
-                node = name[2:-1] if name.startswith("v(") else None
+                node = self.node_of.get(sym)
                 if node in self.fixed:
                     out += coeff * self.fixed[node]
                 else:
