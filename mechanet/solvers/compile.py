@@ -30,7 +30,7 @@ from .integrator_template import TEMPLATE
 from .kernels_common import jit_enabled
 from .mna import System, T
 
-CACHE_VERSION = "21"
+CACHE_VERSION = "23"
 
 
 def cache_dir() -> Path:

@@ -178,10 +178,16 @@ def margins(x, t, u, p, s, sig, sw_i, sw_diode, scale, vscale, abstol, swbuf, g)
 
 
 @njit
-def bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol, f, J, w,
-             diff, xn, dxn, lim, stats):
-    """One BDF step of size h from (t, x) (x_prev = xp, previous step hp).  Result in xn, its
-    derivative estimate in dxn.  Returns (ok, err) with err the weighted LTE estimate."""
+def bdf_step(x, xp, xpp, hp, hpp, h, order, t, u, p, s, sig, M, scale, reltol, abstol, f, J,
+             w, diff, xn, dxn, lim, stats):
+    """One BDF step of size h from (t, x); xp, xpp are the two previous points, hp, hpp the
+    steps that led to x and xp (0 when unknown).  Result in xn, its derivative estimate in dxn.
+    Returns (ok, err) with err the weighted local-truncation-error estimate (<= 1 accepts).
+
+    The error is estimated from the difference D between the corrector and the linear
+    extrapolation of the last two points, scaled by a constant (for BDF2 this over-estimates
+    the local error, by design: it keeps the global error near the tolerance, which the tests
+    hold it to).  Newton starts from a quadratic extrapolation when three points are known."""
     n = x.shape[0]
     hist = np.empty(n)
     if order == 2:
@@ -191,6 +197,7 @@ def bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol, f, 
         a2 = rho * rho / ((1 + rho) * h)
         for i in range(n):
             hist[i] = a1 * x[i] + a2 * xp[i]
+        for i in range(n):
             xn[i] = x[i] + (x[i] - xp[i]) * (h / hp)
     else:
         a0 = 1.0 / h
@@ -207,6 +214,20 @@ def bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol, f, 
         for i in range(n):
             xn[i] = x[i] + step[i]
     pred = xn.copy()
+    if order == 2 and hpp > 0.0:
+        # Newton starts from the quadratic extrapolation through (t - hp - hpp, t - hp, t)
+        s0 = -(hp + hpp)
+        s1 = -hp
+        l0 = (h - s1) * h / ((s0 - s1) * s0)
+        l1 = (h - s0) * h / ((s1 - s0) * s1)
+        l2 = (h - s0) * (h - s1) / (s0 * s1)
+        for i in range(n):
+            xn[i] = l0 * xpp[i] + l1 * xp[i] + l2 * x[i]
+        if lim.shape[0] > 0:
+            step = xn - x
+            limit_junctions(x, step, lim)
+            for i in range(n):
+                xn[i] = x[i] + step[i]
     ok = newton(xn, hist, a0, t + h, u, p, s, sig, M, scale, reltol, abstol, f, J, w, lim, 10,
                 stats)
     if not ok and hp > 0.0:
@@ -259,6 +280,8 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
     htiny = state[6]
     nrec = int(state[7])
     ib = int(state[8])
+    hpp = 0.0          # the point before xp is not kept between calls
+    xpp = np.zeros(n)
     nsw = sw_i.shape[0]
     ns = wk.shape[0]
     u = np.zeros(3 * ns)
@@ -289,8 +312,8 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
             h = bps[ib] - t
             hit_bp = True
         sources(t + h, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
-        ok, err = bdf_step(x, xp, hp, h, order, t, u, p, s, sig, M, scale, reltol, abstol,
-                           f, J, w, diff, xn, dxn, lim, stats)
+        ok, err = bdf_step(x, xp, xpp, hp, hpp, h, order, t, u, p, s, sig, M, scale, reltol,
+                           abstol, f, J, w, diff, xn, dxn, lim, stats)
         if (not ok) or err > 1.0:
             stats[1] += 1
             if not ok:
@@ -336,8 +359,9 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
                     if it % 4 == 3:
                         cand = 0.5 * (lo + hi)
                     sources(t + cand, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
-                    okm, errm = bdf_step(x, xp, hp, cand, order, t, u, p, s, sig, M, scale,
-                                         reltol, abstol, f, J, w, diff, xm, dxm, lim, stats)
+                    okm, errm = bdf_step(x, xp, xpp, hp, hpp, cand, order, t, u, p, s, sig,
+                                         M, scale, reltol, abstol, f, J, w, diff, xm, dxm, lim,
+                                         stats)
                     if not okm:
                         hi = cand
                         continue
@@ -365,6 +389,8 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
                 code = 1
                 break
         stats[0] += 1
+        xpp[:] = xp
+        hpp = hp
         xp[:] = x
         hp = h
         x[:] = xn
@@ -380,6 +406,7 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
         if hit_bp:
             order = 1
             hp = 0.0
+            hpp = 0.0
         else:
             order = 2
         if err < 1e-12:
