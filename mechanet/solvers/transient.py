@@ -222,6 +222,46 @@ class Transient:
                        st.abstol, self._swbuf, self._g)
         return [int(k) for k in np.flatnonzero(self._g[:st.nsw] < 0.0)]
 
+    def _inconsistent(self, x0, t0, x1, t1, u1, s, sig) -> list[int]:
+        """Switches whose mode is violated at x1, or which sit on their boundary at x0 and move
+        out of their mode during the trial step (the derivative condition of the
+        complementarity problem: a slipping friction must accelerate in its direction, a diode
+        just turned on must carry growing current)."""
+        bad = set(self._bad(x1, t1, u1, s, sig))
+        st = self.st
+        g0 = st.guards(x0, t0, self._src(t0), s, sig)
+        g1 = st.guards(x1, t1, u1, s, sig)
+        tv, ti = st.guard_tol(x0)
+        for k, w in enumerate(self.sys.switches):
+            current_guard = (w.kind == "diode" and s[k] == 1) or (w.kind != "diode" and s[k] == 1)
+            tol = ti[k] if current_guard else tv[k]
+            if g0[k] <= tol and g1[k] < g0[k] - 1e-9 * tol:
+                bad.add(k)
+        return sorted(bad)
+
+    def _trial(self, x, t, s, sig, h):
+        """Try a mode: two tiny implicit-Euler steps.  The first re-initialises (it carries any
+        impulse that makes the state consistent with the mode, e.g. the sub-tolerance velocity
+        mismatch of a clutch that just locked); the second gives the mode's regular algebraic
+        values, on which its consistency is judged.  Returns (x, converged, violated)."""
+        x1, ok, _ = self._tiny_step(x, t, s, sig, h)
+        if not ok:
+            return x1, False, []
+        x2, ok, u2 = self._tiny_step(x1, t + h, s, sig, h)
+        if not ok:
+            return x2, False, []
+        bad = self._inconsistent(x1, t + h, x2, t + 2 * h, u2, s, sig)
+        # Friction cannot stick by an impulse: a finite fs cannot stop a real relative
+        # velocity instantly (only a tolerance-level mismatch at a located crossing is
+        # absorbed).  An ideal clutch can: it is a rigid lock.
+        st = self.st
+        sv = st.switch_values(x, t, self._src(t))
+        tv, _ = st.guard_tol(x)
+        for k, w in enumerate(self.sys.switches):
+            if w.kind == "friction" and s[k] == 1 and abs(sv[k, 0]) > 10 * tv[k]:
+                bad = sorted(set(bad) | {k})
+        return x2, True, bad
+
     def _tiny_step(self, x, t, s, sig, h):
         st = self.st
         u = self._src(t + h)
@@ -239,10 +279,14 @@ class Transient:
             s[k] = 1 - s[k]
             return
         sv = self.st.switch_values(x, t, u)
-        i = sv[k, 1]
-        if s[k] == 1:   # stuck -> slip in the direction the rest of the system pushes
+        v, i = sv[k, 0], sv[k, 1]
+        tv, _ = self.st.guard_tol(x)
+        if s[k] == 1:   # stuck -> slip: with the relative velocity, or where the system pushes
             s[k] = 0
-            sig[k] = 1.0 if i > 0 else -1.0
+            if abs(v) > 10 * tv[k]:
+                sig[k] = 1.0 if v > 0 else -1.0
+            else:
+                sig[k] = 1.0 if i > 0 else -1.0
         else:           # slipping and the relative velocity reversed -> stick
             s[k] = 1
             sig[k] = 0.0
@@ -257,14 +301,14 @@ class Transient:
         seen = {(tuple(s), tuple(sig))}
         involved = set(triggered)
         for _ in range(4 * max(self.st.nsw, 1)):
-            x1, ok, u1 = self._tiny_step(x, t, s, sig, h)
+            x1, ok, viol = self._trial(x, t, s, sig, h)
             if not ok:
                 break
-            viol = self._bad(x1, t + h, u1, s, sig)
             if not viol:
-                return self._commit(s, sig, x1, t, h)
+                return self._commit(s, sig, x1, t, 2 * h)
+            u1 = self._src(t + 2 * h)
             for k in viol:
-                self._flip(k, x1, t + h, u1, s, sig)
+                self._flip(k, x1, t + 2 * h, u1, s, sig)
                 involved.add(k)
             key = (tuple(s), tuple(sig))
             if key in seen:
@@ -283,9 +327,9 @@ class Transient:
                 s2, sig2 = self.s.copy(), self.sig.copy()
                 for k, (a, b) in zip(inv, combo):
                     s2[k], sig2[k] = a, b
-                x1, ok, u1 = self._tiny_step(x, t, s2, sig2, h)
-                if ok and not self._bad(x1, t + h, u1, s2, sig2):
-                    return self._commit(s2, sig2, x1, t, h)
+                x1, ok, viol = self._trial(x, t, s2, sig2, h)
+                if ok and not viol:
+                    return self._commit(s2, sig2, x1, t, 2 * h)
         names = ", ".join(self.sys.switches[k].name for k in inv)
         raise SimulationError(f"no consistent mode for switched elements {names}", t)
 
@@ -338,7 +382,19 @@ class Transient:
         T, X, DX = [np.array([t0])], [x[None, :].copy()], [None]
         t = t0
         if st.nsw:
-            x, t = self.select_mode(x, t, self._bad(x, t0, self._src(t0), self.s, self.sig))
+            # Make the algebraic unknowns consistent first in the mode that constrains nothing
+            # (diodes blocking, friction slipping with zero force), so that the mode selection
+            # sees the real relative velocities (a .ic/uic start may leave source-driven nodes
+            # at 0).
+            e_before = self._stored(x, t)
+            if self.opts.uic or self.x0 is not None:
+                free = np.zeros(st.nsw)
+                x_free, ok, _ = self._tiny_step(x, t, free, free, self._h_tiny)
+                if ok:
+                    x = x_free
+                    t = t + self._h_tiny
+            x, t = self.select_mode(x, t, self._bad(x, t, self._src(t), self.s, self.sig))
+            self.impact += e_before - self._stored(x, t)
             T.append(np.array([t]))
             X.append(x[None, :].copy())
             DX.append(self.last_dx[None, :].copy())
@@ -416,8 +472,46 @@ class Transient:
 
 def operating_point_state(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,
                           sig: np.ndarray) -> np.ndarray:
-    """Solve f(x) = 0 (capacitors open, inductors shorted), with a GMIN to ground at every
-    node so that nodes without a DC path are defined, choosing switch modes by iteration."""
+    """Solve f(x) = 0 (capacitors open, inductors shorted) choosing switch modes by iteration
+    from the given ones; if that fails, by enumerating the modes of all switches (up to 8).
+    ``s``/``sig`` are updated to the modes found."""
+    try:
+        return _op_iterate(st, t, u, s, sig)
+    except SimulationError:
+        if not 0 < st.nsw <= 8:
+            raise
+    choices = [((0.0, 0.0), (1.0, 0.0)) if w.kind == "diode" else
+               ((1.0, 0.0), (0.0, 1.0), (0.0, -1.0)) for w in st.sys.switches]
+    for combo in product(*choices):
+        s2 = np.array([c[0] for c in combo])
+        sig2 = np.array([c[1] for c in combo])
+        x, ok = st.solve_step(np.zeros(st.n), np.zeros(st.n), 0.0, t, u, s2, sig2, maxit=200)
+        if not ok:
+            x, ok = _op_homotopy(st, t, u, s2, sig2)
+        if ok and not _op_violations(st, x, t, u, s2, sig2):
+            s[:], sig[:] = s2, sig2
+            return x
+    names = ", ".join(w.name for w in st.sys.switches)
+    raise SimulationError(f"operating point: no consistent mode for switched elements {names}", t)
+
+
+def _op_violations(st: Stepper, x, t, u, s, sig) -> list[int]:
+    sv = st.switch_values(x, t, u)
+    out = []
+    for k, w in enumerate(st.sys.switches):
+        v, i, vf, ron, fc, fs = sv[k]
+        tol = 1e-9 * (1 + abs(i) + abs(v))
+        if w.kind == "diode":
+            bad = (s[k] == 1 and i < -tol) or (s[k] == 0 and v - vf > tol)
+        else:
+            bad = (s[k] == 1 and abs(i) > fs + tol) or (s[k] == 0 and v * sig[k] < -tol)
+        if bad:
+            out.append(k)
+    return out
+
+
+def _op_iterate(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,
+                sig: np.ndarray) -> np.ndarray:
     x = np.zeros(st.n)
     seen = set()
     for _ in range(8 * max(st.nsw, 1) + 2):
