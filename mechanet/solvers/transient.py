@@ -25,7 +25,8 @@ from ..errors import SimulationError, StructuralError
 from .compile import Kernels
 from .mna import System
 from .kernels_common import encode_waveforms
-from .waveforms import breakpoints, dc_value, value
+from .kernels_common import sources as kernel_sources
+from .waveforms import breakpoints
 
 
 @dataclass
@@ -45,25 +46,25 @@ class TranOptions:
 
 
 class _Sources:
-    """Evaluates all source values and derivatives at t into one vector [u, du, ddu]."""
+    """Evaluates all source values and derivatives at t into one vector [u, du, ddu] (the same
+    waveform routine the compiled kernels use)."""
 
     def __init__(self, system: System):
         self.wfs = [s.waveform for s in system.sources]
         self.ns = len(self.wfs)
-        self.buf = np.zeros(3 * self.ns)
+        self.enc = encode_waveforms(self.wfs)
 
     def __call__(self, t: float) -> np.ndarray:
-        u = np.empty(3 * self.ns)
-        for k, wf in enumerate(self.wfs):
-            u[k] = value(wf, t, 0)
-            u[self.ns + k] = value(wf, t, 1)
-            u[2 * self.ns + k] = value(wf, t, 2)
+        u = np.zeros(3 * self.ns)
+        kernel_sources(float(t), *self.enc, u)
         return u
 
     def dc(self) -> np.ndarray:
-        u = np.zeros(3 * self.ns)
+        """Values for .op: a source's DC value where it has one, else its value at t = 0."""
+        u = self(0.0)
         for k, wf in enumerate(self.wfs):
-            u[k] = dc_value(wf) if not wf.derivative else value(wf, 0.0, 0)
+            if wf.dc is not None and not wf.derivative:
+                u[k] = wf.dc
         return u
 
     def breakpoints(self, tstop: float) -> list[float]:
