@@ -137,6 +137,10 @@ def test_parameter_change_does_not_recompile(monkeypatch):
     # a .param override re-elaborates to the same structure: the kernels come from the cache
     m2 = mn.load(EX / "rc_step.cir", params={"rval": 5e3})
     assert m2.kernels is model.kernels
+    from mechanet.errors import InputError
+
+    with pytest.raises(InputError, match="out of range"):
+        model.set("R1.r", -5.0)
 
 
 def test_operating_point_divider():

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..analogies import DOMAINS
 from ..errors import InputError, SimulationError
+from ..library import get as get_component
 from ..netlist.circuit import Circuit
 from . import structure
 from .compile import compile_system
@@ -51,6 +52,14 @@ class Model:
                                  "count); change it in the netlist, which recompiles")
             raise InputError(f"unknown parameter '{name}'",
                              hint="known: " + ", ".join(sorted(self._index)[:12]))
+        el_name, pname = self.system.param_keys[self._index[key]]
+        el = self.circuit.elements.get(el_name)
+        spec = get_component(el.kind).param(pname) if el is not None else None
+        if spec is not None:
+            problem = spec.check(float(value))
+            if problem:
+                raise InputError(f"parameter '{name}' = {value:g} is out of range: {problem}",
+                                 el.loc)
         self.values[self._index[key]] = float(value)
 
     # -- analyses -----------------------------------------------------------------------------
