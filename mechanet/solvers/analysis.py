@@ -159,6 +159,15 @@ class Model:
                 o[k] = float(v)
             elif k == "method":
                 o["method"] = str(v).lower()
+                if o["method"] not in ("gear", "bdf"):
+                    import warnings
+
+                    from ..errors import InputWarning
+
+                    warnings.warn(InputWarning(
+                        f".options method={v}: mechanet integrates with variable-step BDF "
+                        "(SPICE's gear, orders 1-2) whatever the method; trapezoidal "
+                        "integration is not implemented"))
             elif k == "maxord":
                 o["maxord"] = int(v)
         return o
