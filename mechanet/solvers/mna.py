@@ -429,7 +429,7 @@ def assemble(circuit: Circuit, fixed_nodes: dict[str, sp.Expr] | None = None) ->
                 coeff = sp.diff(e, d)
                 M[r, c] = coeff
                 rest = rest - coeff * d
-        f.append(sp.simplify(-rest) if False else -rest)
+        f.append(-rest)
     outputs: dict[str, tuple[sp.Expr, str]] = {}
     from ..analogies import DOMAINS
 

@@ -400,7 +400,6 @@ class Transient:
             X.append(x[None, :].copy())
             DX.append(self.last_dx[None, :].copy())
         self._update_vscale(x, t)
-        modes = [self.s.copy() for _ in T]
         h0 = min(hmax, span * 1e-6 if o.tstep <= 0 else o.tstep * 1e-2)
         state = np.array([t, h0, 0.0, 1.0, hmax, hmin, self._h_tiny, 0.0, 0.0])
         xp = x.copy()
