@@ -6,7 +6,6 @@ structure), 3 internal error (a bug: one line asking for a report; traceback wit
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import traceback
 import warnings

@@ -25,18 +25,7 @@ _HEADER = re.compile(r"^\s*(.*?)\s*(?:\[([^\]]*)\])?\s*$")
 
 
 def _columns(result: Result, probes: list[str] | None) -> list[str]:
-    if probes is None:
-        return list(result.signals)
-    out: list[str] = []
-    for p in probes:
-        try:
-            name = result.resolve(p)
-        except KeyError:
-            raise InputError(f"unknown signal '{p}'",
-                             hint="known: " + ", ".join(sorted(result.names)[:16])) from None
-        if name not in out:
-            out.append(name)
-    return out
+    return result.select(probes)
 
 
 def _head(name: str, unit: str) -> str:

@@ -23,16 +23,7 @@ _COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e
 
 
 def _groups(result: Result, probes: list[str] | None) -> dict[str, list[str]]:
-    names = list(result.signals) if probes is None else []
-    if probes is not None:
-        for p in probes:
-            try:
-                n = result.resolve(p)
-            except KeyError:
-                raise InputError(f"unknown signal '{p}'",
-                                 hint="known: " + ", ".join(sorted(result.names)[:16])) from None
-            if n not in names:
-                names.append(n)
+    names = result.select(probes)
     groups: dict[str, list[str]] = {}
     for n in names:
         groups.setdefault(result.units.get(n, ""), []).append(n)

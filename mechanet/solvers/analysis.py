@@ -12,14 +12,14 @@ from typing import Callable
 import numpy as np
 
 from ..analogies import DOMAINS
-from ..errors import InputError, SimulationError
+from ..errors import InputError
 from ..library import get as get_component
 from ..netlist.circuit import Circuit
 from . import structure
 from .compile import compile_system
 from .mna import System, assemble
 from .result import EnergyReport, EnergyTerm, Event, Result
-from .transient import Stepper, TranOptions, Transient, check_regular, operating_point_state
+from .transient import Stepper, TranOptions, Transient, operating_point_state
 
 
 class Model:

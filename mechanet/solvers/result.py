@@ -125,6 +125,24 @@ class Result:
         """Canonical signal name for a probe as the user wrote it."""
         return self._key(name)
 
+    def select(self, probes: list[str] | None) -> list[str]:
+        """Canonical names of the probes (all signals for None), each once, in order; an
+        unknown probe is an InputError that lists known signals."""
+        if probes is None:
+            return list(self.signals)
+        out: list[str] = []
+        for p in probes:
+            try:
+                name = self.resolve(p)
+            except KeyError:
+                from ..errors import InputError
+
+                raise InputError(f"unknown signal '{p}'",
+                                 hint="known: " + ", ".join(sorted(self.names)[:16])) from None
+            if name not in out:
+                out.append(name)
+        return out
+
     @property
     def names(self) -> list[str]:
         return list(self.signals)

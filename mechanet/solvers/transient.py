@@ -13,7 +13,6 @@ switching at one instant is reported as chatter/Zeno.
 """
 from __future__ import annotations
 
-import time as _time
 from collections import deque
 from dataclasses import dataclass
 from itertools import product

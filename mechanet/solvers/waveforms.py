@@ -15,7 +15,6 @@ def breakpoints(wf: Waveform, tstop: float) -> list[float]:
     k, a = wf.kind, wf.args
     out: list[float] = []
     if k == "pulse":
-        v1, v2 = a[0], a[1]
         td = a[2] if len(a) > 2 else 0.0
         tr = a[3] if len(a) > 3 else 0.0
         tf = a[4] if len(a) > 4 else 0.0
