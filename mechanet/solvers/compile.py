@@ -252,6 +252,19 @@ class Kernels:
 
 
 _LOADED: dict[tuple[str, bool], Kernels] = {}
+_DIGEST: list[str] = []
+
+
+def _generator_digest() -> str:
+    """Hash of the code that writes kernel modules, so that a changed generator never picks
+    up modules an older one left in the disk cache."""
+    if not _DIGEST:
+        here = Path(__file__).parent
+        h = hashlib.sha256()
+        for name in ("compile.py", "integrator_template.py", "kernels_common.py"):
+            h.update((here / name).read_bytes())
+        _DIGEST.append(h.hexdigest()[:16])
+    return _DIGEST[0]
 
 
 def compile_system(system: System, jit: bool | None = None) -> Kernels:
@@ -261,7 +274,8 @@ def compile_system(system: System, jit: bool | None = None) -> Kernels:
     if jit is not None:
         os.environ["MECHANET_JIT"] = "1" if jit else "0"
     jit = jit_enabled()
-    key = hashlib.sha256((CACHE_VERSION + system.structure_key()).encode()).hexdigest()[:20]
+    key = hashlib.sha256((CACHE_VERSION + _generator_digest() + system.structure_key())
+                         .encode()).hexdigest()[:20]
     hit = _LOADED.get((key, jit))
     if hit is not None:
         return hit
