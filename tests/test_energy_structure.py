@@ -136,3 +136,20 @@ Xc n 0 coulomb fc=20 fs=10
     assert main(["run", str(syntax)]) == 2
     err = capsys.readouterr().err
     assert "bad.cir:2:" in err and "Traceback" not in err
+
+
+def test_singular_system_is_reported(tmp_path, capsys):
+    """A VCVS that imposes its own output (v = 1*v) passes the graph checks but leaves v(a)
+    undetermined: the solver names the unknowns instead of returning a wrong answer."""
+    deck = """self-referencing source
+E1 a 0 a 0 1
+R1 a 0 1k
+.tran 1m 10m
+"""
+    with pytest.raises(StructuralError) as e:
+        mn.loads(deck).tran(1e-2)
+    assert "singular" in str(e.value) and "v(a)" in str(e.value)
+    f = tmp_path / "sing.cir"
+    f.write_text(deck)
+    assert main(["run", str(f), "-q"]) == 2
+    assert "singular" in capsys.readouterr().err

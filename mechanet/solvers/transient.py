@@ -349,6 +349,9 @@ class Transient:
         for k, w in enumerate(self.sys.switches):
             self.s[k] = 0.0 if w.kind == "diode" else 1.0
         u = st.src(self.opts.tstart)
+        # The pencil check comes first: a singular system would otherwise surface as an
+        # operating point that "does not converge".
+        check_regular(st, x, self.opts.tstart, self.s, self.sig)
         if not self.opts.uic and self.x0 is None:
             x = operating_point_state(st, self.opts.tstart, u, self.s, self.sig)
         return x
@@ -378,7 +381,6 @@ class Transient:
         bps = np.array([b for b in st.src.breakpoints(tstop) if b > t0] or [2 * tstop + 1.0])
         x = self.initial_state()
         st.scale = np.abs(x)
-        check_regular(st, x, t0, self.s, self.sig)
         T, X, DX = [np.array([t0])], [x[None, :].copy()], [None]
         t = t0
         if st.nsw:
