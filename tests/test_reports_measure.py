@@ -235,12 +235,13 @@ def test_write_json(tmp_path):
 
 # ----------------------------------------------------------------------------- against ngspice
 
-RC_DECK = """RC measures
-V1 1 0 PULSE(0 1 0 1u 1u 10 20)
+RC_CIRCUIT = """V1 1 0 PULSE(0 1 0 1u 1u 10 20)
 R1 1 2 1k
 C1 2 0 1u
 .tran 10u 5m
-.meas tran vavg AVG v(2) FROM=1m TO=2m
+"""
+
+RC_DECK = "RC measures\n" + RC_CIRCUIT + """.meas tran vavg AVG v(2) FROM=1m TO=2m
 .meas tran vrms RMS v(2)
 .meas tran vrmsw RMS v(2) FROM=0.5m TO=3m
 .meas tran vmin MIN v(2) FROM=1m TO=2m
@@ -340,12 +341,7 @@ def test_general_expressions_of_probes():
         ev(r, func="avg", expr="v(out)*bogus")
 
 
-E2E_DECK = """RC measures end to end
-V1 1 0 PULSE(0 1 0 1u 1u 10 20)
-R1 1 2 1k
-C1 2 0 1u
-.tran 10u 5m
-.meas tran vavg AVG v(2) FROM=1m TO=2m
+E2E_DECK = "RC measures end to end\n" + RC_CIRCUIT + """.meas tran vavg AVG v(2) FROM=1m TO=2m
 .meas tran vrms RMS v(2)
 .meas tran vmax MAX v(2)
 .meas tran vint INTEG v(2) FROM=0 TO=3m

@@ -111,6 +111,12 @@ def _etransformer(el, b):
     transformer_stamp(b, 0, 1, 2, 3, b.p("n"))
 
 
+def _transducer(key, ports, pname, unit, pdoc, analog, doc, stamp) -> Component:
+    """A two-port ideal transducer with one positive geometric parameter, housing on node 0."""
+    return Component(key, ports, (Param(pname, unit, None, 0, lo_open=True, doc=pdoc),),
+                     keyword=key, analog=analog, doc=doc, stamp=stamp)
+
+
 def _one_port(kind):
     return (Port("n", kind), Port("ref", kind, default="0"))
 
@@ -155,22 +161,17 @@ MECHANICAL = (
               stamp=_position_source),
     Component("angle", _one_port(R), (), keyword="angle", source=True, analog="V = dphi/dt",
               doc="Angle source [rad]: imposes the speed dphi/dt.", stamp=_position_source),
-    Component("gear", (Port("a", R), Port("b", R)),
-              (Param("ratio", "1", None, 0, lo_open=True, doc="speed ratio wb/wa"),),
-              keyword="gear", analog="ideal transformer n = ratio",
-              doc="Ideal gear: wb = ratio*wa, Ta = ratio*Tb.", stamp=_gear),
-    Component("lever", (Port("a", T), Port("b", T)),
-              (Param("ratio", "1", None, 0, lo_open=True, doc="velocity ratio vb/va"),),
-              keyword="lever", analog="ideal transformer n = ratio",
-              doc="Ideal lever: vb = ratio*va.", stamp=_gear),
-    Component("screw", (Port("nut", T), Port("shaft", R)),
-              (Param("lead", "m", None, 0, lo_open=True, doc="lead (travel per turn)"),),
-              keyword="screw", analog="ideal transformer n = 2*pi/lead [rad/m]",
-              doc="Ideal ball screw: w = 2*pi/lead * v, F = 2*pi/lead * T.", stamp=_screw),
-    Component("rack", (Port("rack", T), Port("pinion", R)),
-              (Param("radius", "m", None, 0, lo_open=True, doc="pinion pitch radius"),),
-              keyword="rack", analog="ideal transformer n = 1/radius [rad/m]",
-              doc="Ideal rack and pinion: w = v/radius.", stamp=_rack),
+    _transducer("gear", (Port("a", R), Port("b", R)), "ratio", "1", "speed ratio wb/wa",
+                "ideal transformer n = ratio", "Ideal gear: wb = ratio*wa, Ta = ratio*Tb.",
+                _gear),
+    _transducer("lever", (Port("a", T), Port("b", T)), "ratio", "1", "velocity ratio vb/va",
+                "ideal transformer n = ratio", "Ideal lever: vb = ratio*va.", _gear),
+    _transducer("screw", (Port("nut", T), Port("shaft", R)), "lead", "m",
+                "lead (travel per turn)", "ideal transformer n = 2*pi/lead [rad/m]",
+                "Ideal ball screw: w = 2*pi/lead * v, F = 2*pi/lead * T.", _screw),
+    _transducer("rack", (Port("rack", T), Port("pinion", R)), "radius", "m",
+                "pinion pitch radius", "ideal transformer n = 1/radius [rad/m]",
+                "Ideal rack and pinion: w = v/radius.", _rack),
     Component("transformer", (Port("p1", "electrical"), Port("n1", "electrical"),
                               Port("p2", "electrical"), Port("n2", "electrical")),
               (Param("n", "1", None, 0, lo_open=True, doc="voltage ratio v2/v1"),),
