@@ -31,7 +31,8 @@ class Param:
 
     unit: a unit expression, or a dict from node domain to unit for components whose ports take
     the domain of their node (``C`` is F, kg or kg*m^2).  default None = required.
-    lo/hi: closed bounds unless lo_open/hi_open.  structural: changes the equations' structure
+    lo/hi: closed bounds unless lo_open/hi_open; nonzero: 0 is excluded (a gear ratio may be
+    negative, for a reversing mesh, but not 0).  structural: changes the equations' structure
     (e.g. pole pairs), so it is a compile-time constant rather than a runtime argument.
     """
 
@@ -45,6 +46,7 @@ class Param:
     doc: str = ""
     structural: bool = False
     aliases: tuple[str, ...] = ()
+    nonzero: bool = False
 
     def unit_for(self, dom: str | None) -> Unit:
         if isinstance(self.unit, str):
@@ -60,6 +62,8 @@ class Param:
             return f"must be {'>' if self.lo_open else '>='} {self.lo:g}"
         if (value > self.hi) or (self.hi_open and value == self.hi):
             return f"must be {'<' if self.hi_open else '<='} {self.hi:g}"
+        if self.nonzero and value == 0:
+            return "must not be 0"
         return None
 
 

@@ -95,26 +95,32 @@ def transformer_stamp(b, p1, n1, p2, n2, n):
     return i2
 
 
-def _gear(el, b):
-    transformer_stamp(b, 0, "0", 1, "0", b.p("ratio"))
+# Speed ratio n = across(port 1) / across(port 0) of each grounded two-port transducer, as a
+# function of a parameter getter; shared by the stamps, the structural index reduction and the
+# model reduction so that the three cannot disagree.
+TRANSDUCER_RATIO = {
+    "gear": lambda p: p("ratio"),
+    "lever": lambda p: p("ratio"),
+    "screw": lambda p: 2 * pi / p("lead"),
+    "rack": lambda p: 1 / p("radius"),
+}
 
 
-def _screw(el, b):
-    transformer_stamp(b, 0, "0", 1, "0", 2 * pi / b.p("lead"))
-
-
-def _rack(el, b):
-    transformer_stamp(b, 0, "0", 1, "0", 1 / b.p("radius"))
+def _grounded_transducer(el, b):
+    transformer_stamp(b, 0, "0", 1, "0", TRANSDUCER_RATIO[el.kind](b.p))
 
 
 def _etransformer(el, b):
     transformer_stamp(b, 0, 1, 2, 3, b.p("n"))
 
 
-def _transducer(key, ports, pname, unit, pdoc, analog, doc, stamp) -> Component:
-    """A two-port ideal transducer with one positive geometric parameter, housing on node 0."""
-    return Component(key, ports, (Param(pname, unit, None, 0, lo_open=True, doc=pdoc),),
-                     keyword=key, analog=analog, doc=doc, stamp=stamp)
+def _transducer(key, ports, pname, unit, pdoc, analog, doc, stamp,
+                signed: bool = False) -> Component:
+    """A two-port ideal transducer with one geometric parameter, housing on node 0: positive,
+    or (``signed``) any non-zero value, negative for a mesh that reverses the direction."""
+    prm = (Param(pname, unit, None, nonzero=True, doc=pdoc) if signed
+           else Param(pname, unit, None, 0, lo_open=True, doc=pdoc))
+    return Component(key, ports, (prm,), keyword=key, analog=analog, doc=doc, stamp=stamp)
 
 
 def _one_port(kind):
@@ -161,17 +167,20 @@ MECHANICAL = (
               stamp=_position_source),
     Component("angle", _one_port(R), (), keyword="angle", source=True, analog="V = dphi/dt",
               doc="Angle source [rad]: imposes the speed dphi/dt.", stamp=_position_source),
-    _transducer("gear", (Port("a", R), Port("b", R)), "ratio", "1", "speed ratio wb/wa",
+    _transducer("gear", (Port("a", R), Port("b", R)), "ratio", "1",
+                "speed ratio wb/wa (negative: the mesh reverses the direction)",
                 "ideal transformer n = ratio", "Ideal gear: wb = ratio*wa, Ta = ratio*Tb.",
-                _gear),
-    _transducer("lever", (Port("a", T), Port("b", T)), "ratio", "1", "velocity ratio vb/va",
-                "ideal transformer n = ratio", "Ideal lever: vb = ratio*va.", _gear),
+                _grounded_transducer, signed=True),
+    _transducer("lever", (Port("a", T), Port("b", T)), "ratio", "1",
+                "velocity ratio vb/va (negative: the lever reverses the motion)",
+                "ideal transformer n = ratio", "Ideal lever: vb = ratio*va.", _grounded_transducer,
+                signed=True),
     _transducer("screw", (Port("nut", T), Port("shaft", R)), "lead", "m",
                 "lead (travel per turn)", "ideal transformer n = 2*pi/lead [rad/m]",
-                "Ideal ball screw: w = 2*pi/lead * v, F = 2*pi/lead * T.", _screw),
+                "Ideal ball screw: w = 2*pi/lead * v, F = 2*pi/lead * T.", _grounded_transducer),
     _transducer("rack", (Port("rack", T), Port("pinion", R)), "radius", "m",
                 "pinion pitch radius", "ideal transformer n = 1/radius [rad/m]",
-                "Ideal rack and pinion: w = v/radius.", _rack),
+                "Ideal rack and pinion: w = v/radius.", _grounded_transducer),
     Component("transformer", (Port("p1", "electrical"), Port("n1", "electrical"),
                               Port("p2", "electrical"), Port("n2", "electrical")),
               (Param("n", "1", None, 0, lo_open=True, doc="voltage ratio v2/v1"),),

@@ -11,7 +11,8 @@ Cards:
 * control cards kept as items (:class:`DotCard`): ``.tran .op .dc .options .ic .print .save
   .meas``;
 * ``.include file`` and ``.lib file section`` are expanded in place (paths relative to the
-  including file; a library file holds ``.lib section`` ... ``.endl`` blocks, ngspice style);
+  including file, else the netlists shipped in ``mechanet/library/netlists``; a library file
+  holds ``.lib section`` ... ``.endl`` blocks, ngspice style);
   ``.end`` stops reading the file it is in.
 
 Items on a line: a :class:`Word` (word, ``{expr}``/``'expr'`` or ``"string"``), a
@@ -332,7 +333,8 @@ class _Reader:
                 if len(rest) != 1 or rest[0].kind not in ("word", "string"):
                     raise InputError(".include needs one file name", first.loc,
                                      'write .include "file.cir"')
-                self.include(base / rest[0].text, rest[0].loc, base, target, subckts, None)
+                self.include(_find(base, rest[0].text), rest[0].loc, base, target, subckts,
+                             None)
             elif card == "lib":
                 if len(rest) == 1:
                     raise InputError(".lib with one name defines a library section; it "
@@ -342,7 +344,8 @@ class _Reader:
                         or rest[1].kind != "word":
                     raise InputError(".lib needs a file and a section name", first.loc,
                                      "write .lib file.lib section")
-                self.include(base / rest[0].text, rest[0].loc, base, target, subckts, rest[1])
+                self.include(_find(base, rest[0].text), rest[0].loc, base, target, subckts,
+                             rest[1])
             elif card == "endl":
                 raise InputError(".endl outside a library section", first.loc)
             elif card == "model":
@@ -434,6 +437,19 @@ class _Reader:
             self.lines(lines, path.parent, target, subckts)
         finally:
             self.stack.pop()
+
+
+LIBRARY_DIR = Path(__file__).resolve().parents[1] / "library" / "netlists"
+
+
+def _find(base: Path, name: str) -> Path:
+    """An included file: relative to the including file, else (a bare relative name not found
+    there) one of the netlists shipped in ``mechanet/library/netlists`` (``.include
+    harvester_full.lib``)."""
+    p = base / name
+    if not p.exists() and not Path(name).is_absolute() and (LIBRARY_DIR / name).exists():
+        return LIBRARY_DIR / name
+    return p
 
 
 def _lib_section(lines: list[Line], section: Token, path: Path) -> list[Line]:

@@ -57,6 +57,7 @@ class Switch:
     ron: sp.Expr
     fc: sp.Expr
     fs: sp.Expr
+    driven: bool = False    # friction whose relative velocity sources impose: it never sticks
 
 
 @dataclass
@@ -224,7 +225,13 @@ class Builder:
         vf, ron, fc = sp.sympify(vf), sp.sympify(ron), sp.sympify(fc)
         fs = fc if fs is None else sp.sympify(fs)
         row = self.eq(s * (v - vf - ron * i) + (1 - s) * (i - sig * fc - GOFF * (v - vf)))
-        self._a.switches.append(Switch(self.el.name, kind, row, sp.sympify(v), i, vf, ron, fc, fs))
+        v = sp.sympify(v)
+        # A friction between nodes whose velocities are all imposed by sources cannot stick
+        # (the stuck constraint would repeat the sources' equations): it only slips, and its
+        # direction follows the imposed relative velocity.
+        driven = kind == "friction" and all(self._a.node_of.get(sym) in self._a.fixed
+                                            for sym in v.free_symbols)
+        self._a.switches.append(Switch(self.el.name, kind, row, v, i, vf, ron, fc, fs, driven))
         self._a.s.append(s)
         self._a.sig.append(sig)
 
@@ -401,7 +408,9 @@ def assemble(circuit: Circuit, fixed_nodes: dict[str, sp.Expr] | None = None) ->
         if get_component(el.kind).source:
             asm.source(el)
     if fixed_nodes:
-        asm.fixed = {node: fn(asm.sources) for node, fn in fixed_nodes.items()}
+        def param(el: Element, name: str) -> sp.Expr:
+            return asm.param(el, get_component(el.kind), name)
+        asm.fixed = {node: fn(asm.sources, param) for node, fn in fixed_nodes.items()}
     for el in circuit.elements.values():
         comp = get_component(el.kind)
         comp.stamp(el, Builder(asm, el, comp))
@@ -421,15 +430,22 @@ def assemble(circuit: Circuit, fixed_nodes: dict[str, sp.Expr] | None = None) ->
     dx = [asm.dsym[s] for s in asm.x]
     M = sp.zeros(n, n)
     f = []
+    dxset = set(dx)
+    no_dx = {d: 0 for d in dx}
     for r, e in enumerate(eqs):
-        e = sp.expand(e) if any(d in e.free_symbols for d in dx) else e
-        rest = e
+        if not (e.free_symbols & dxset):
+            f.append(-e)
+            continue
+        e = sp.expand(e)
         for c, d in enumerate(dx):
             if d in e.free_symbols:
                 coeff = sp.diff(e, d)
+                if coeff.free_symbols & dxset:
+                    raise StructuralError(f"equation {r} is not linear in the derivatives")
                 M[r, c] = coeff
-                rest = rest - coeff * d
-        f.append(-rest)
+        # The equation is linear in dx: what remains at dx = 0 is the rest (subtracting
+        # coeff*dx term by term leaves uncancelled sums that sympy does not combine).
+        f.append(-e.xreplace(no_dx))
     outputs: dict[str, tuple[sp.Expr, str]] = {}
     from ..analogies import DOMAINS
 

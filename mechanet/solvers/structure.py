@@ -133,41 +133,52 @@ def _check_cutsets(circuit: Circuit, full: nx.MultiGraph) -> None:
                 " from node 0", first.loc, hint)
 
 
-def fixed_nodes(circuit: Circuit) -> dict[str, Callable[[dict], sp.Expr]]:
-    """Nodes whose across variable is imposed by independent sources from node 0, each with a
-    function of the assembly's sources giving d/dt of that across variable exactly."""
+def fixed_nodes(circuit: Circuit) -> dict[str, Callable[[dict, Callable], sp.Expr]]:
+    """Nodes whose across variable is imposed from node 0 by independent sources, possibly
+    through grounded transducers (a velocity source on a nut fixes the screw shaft), each with a
+    function ``(sources, param)`` giving d/dt of that across variable exactly; ``param(el,
+    name)`` returns the symbol of an element parameter."""
+    from ..library.mechanical import TRANSDUCER_RATIO
+
     adj: dict[str, list[tuple[str, Element, int]]] = {}
     for el in circuit.elements.values():
-        if el.kind not in FLOW_SOURCES:
-            continue
-        a, b = el.nodes[0], el.nodes[1] if len(el.nodes) > 1 else GROUND
-        adj.setdefault(a, []).append((b, el, +1))   # v_a = v_b + u
-        adj.setdefault(b, []).append((a, el, -1))
-    terms: dict[str, list[tuple[Element, int]]] = {GROUND: []}
+        if el.kind in FLOW_SOURCES:
+            a, b = el.nodes[0], el.nodes[1] if len(el.nodes) > 1 else GROUND
+            adj.setdefault(a, []).append((b, el, -1))   # from a: v_b = v_a - u
+            adj.setdefault(b, []).append((a, el, +1))   # from b: v_a = v_b + u
+        elif el.kind in TRANSDUCER_RATIO:
+            a, b = el.nodes[0], el.nodes[1]
+            adj.setdefault(a, []).append((b, el, 2))    # from a: v_b = n*v_a
+            adj.setdefault(b, []).append((a, el, -2))   # from b: v_a = v_b/n
+    # Each fixed node: (parent node, element, relation) back to node 0.
+    parent: dict[str, tuple[str, Element, int] | None] = {GROUND: None}
     queue = [GROUND]
     while queue:
         node = queue.pop()
-        for other, el, sign in adj.get(node, []):
-            if other in terms:
+        for other, el, rel in adj.get(node, []):
+            if other in parent or (abs(rel) == 2 and node == GROUND):
                 continue
-            # v_other = v_node + sign_from_node ... sign is relative to "other" being the + node
-            # when the edge was stored from the + node side; recompute explicitly:
-            plus = el.nodes[0]
-            s = +1 if other == plus else -1
-            terms[other] = terms[node] + [(el, s)]
+            parent[other] = (node, el, rel)
             queue.append(other)
-    out = {}
-    for node, chain in terms.items():
-        if node == GROUND or not chain:
-            continue
 
-        def make(chain=chain):
-            def derivative(sources: dict) -> sp.Expr:
-                expr = sp.Integer(0)
-                for el, s in chain:
-                    src = sources[el.name]
-                    expr += s * (src.ddu if el.kind in DERIVATIVE_SOURCES else src.du)
-                return expr
-            return derivative
-        out[node] = make()
-    return out
+    def make(node: str) -> Callable[[dict, Callable], sp.Expr]:
+        def derivative(sources: dict, param: Callable) -> sp.Expr:
+            link = parent[node]
+            if link is None:
+                return sp.Integer(0)
+            prev, el, rel = link
+            d_prev = derivative_of(prev, sources, param)
+            if abs(rel) == 2:
+                n = TRANSDUCER_RATIO[el.kind](lambda name: param(el, name))
+                return n * d_prev if rel > 0 else d_prev / n
+            src = sources[el.name]
+            du = src.ddu if el.kind in DERIVATIVE_SOURCES else src.du
+            return d_prev + rel * du
+        return derivative
+
+    makers = {node: make(node) for node in parent}
+
+    def derivative_of(node, sources, param):
+        return makers[node](sources, param)
+
+    return {node: makers[node] for node in parent if node != GROUND}
