@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import Loc
 
 GROUND = "0"
+TRI_ROUND = 0.05   # default rounded fraction of the period of TRI(...) (see Waveform)
 
 
 @dataclass
@@ -20,10 +21,21 @@ class Waveform:
     kind: ``dc`` (args: value), ``sin`` (vo va freq td theta phase[deg]), ``pulse``
     (v1 v2 td tr tf pw per), ``pwl`` (times/values in ``t``/``y``; ``repeat`` = ngspice ``r=``
     time, or None), ``exp`` (v1 v2 td1 tau1 td2 tau2), ``table`` (samples from a CSV column in
-    ``t``/``y``, linear interpolation, held constant outside).
+    ``t``/``y``, linear interpolation, held constant outside), ``tri`` (xo xa freq td round
+    phase[deg]: a triangle-wave displacement with rounded reversals, below).
     ``derivative``: the source supplies d/dt of the described signal (a displacement column
     driving a velocity source).  ``dc`` is the value used by ``.op`` (SPICE: the DC value, or the
     waveform at t = 0).
+
+    ``tri``: x(t) = xo + xa*g(freq*(t - td) + phase/360), g of period 1.  Its velocity is a
+    square wave of amplitude V whose reversals are half-cosine transitions of duration
+    tau = round/freq centred on the extremes (v = -V*cos(pi*(t - t0)/tau) from -V to +V), with
+    V = 2*xa / (T/2 - tau + 2*tau/pi), T = 1/freq, so that the extremes are exactly xo +/- xa.
+    Phase 0: g(0) = 0 in the middle of a +V plateau (x = xo, going up, like SIN), maxima at
+    T/4 + k*T, minima at 3T/4 + k*T.  Before td the value is the one at td (xo for phase 0) and
+    its derivatives are 0.  0 < round <= 0.5; round = 0.5 leaves no plateau and is exactly
+    SIN(xo xa freq td 0 phase); round -> 0 tends to the ideal triangle (V -> 4*xa*freq).
+    Elaborated args are always all 6 (round defaults to ``TRI_ROUND``).
     """
 
     kind: str = "dc"

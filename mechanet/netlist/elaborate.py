@@ -27,7 +27,7 @@ from ..analogies.domains import DOMAINS
 from ..errors import InputError, InputWarning, Loc
 from ..library.base import Component, Param
 from ..units import Unit, unit
-from .circuit import GROUND, Analysis, Circuit, Element, Measure, Waveform
+from .circuit import GROUND, TRI_ROUND, Analysis, Circuit, Element, Measure, Waveform
 from .expr import Expr, Num, ParamDef, canonical, evaluate, parse_expr, resolve
 from .parser import (KV, DotCard, ElementCard, Group, Item, ModelCard, ParamCard, SubcktDef,
                      TitleCard, Word, item_text, is_literal)
@@ -737,7 +737,7 @@ class Elaborator:
             if isinstance(it, KV):
                 raise InputError(f"unexpected '{item_text(it)}' on {name}", it.loc,
                                  "waveforms: DC v, SIN(...), PULSE(...), PWL(...), EXP(...), "
-                                 "CSV(file=... col=...)")
+                                 "TRI(...), CSV(file=... col=...)")
             if wave is None and dc is None:
                 dc = self._final_at(self._value(it, scope), su, ctx, "value", it.loc)
                 wave = Waveform("dc", (dc,), dc=dc)
@@ -745,7 +745,7 @@ class Elaborator:
                 continue
             raise InputError(f"unexpected '{item_text(it)}' on {name}", it.loc,
                              "waveforms: DC v, SIN(...), PULSE(...), PWL(...), EXP(...), "
-                             "CSV(file=... col=...)")
+                             "TRI(...), CSV(file=... col=...)")
         if wave is None:
             if dc is None:
                 raise InputError(f"{name} needs a value or waveform", p.wave_loc or p.el.loc)
@@ -838,6 +838,27 @@ class Elaborator:
                 raise InputError(f"EXP td2 = {fmt(td2)} s is before td1 = {fmt(td1)} s",
                                  args[4].loc if len(args) > 4 else g.loc)
             return Waveform("exp", (v1, v2, td1, tau1, td2, tau2))
+        if kind == "tri":
+            # triangle displacement with half-cosine velocity reversals (see Waveform)
+            need(3, 6, "xo xa freq td round phase")
+            xo, xa, freq = val(0, su, "xo"), val(1, su, "xa"), val(2, hz, "freq")
+            td = val(3, _S, "td") if len(args) > 3 else 0.0
+            rnd = val(4, plain, "round") if len(args) > 4 else TRI_ROUND
+            phase = val(5, plain, "phase") if len(args) > 5 else 0.0
+            if not freq > 0:
+                raise InputError(f"TRI frequency {fmt(freq)} Hz must be > 0", args[2].loc,
+                                 "write TRI(xo xa freq), e.g. TRI(0 6m 0.65)")
+            if not xa >= 0:
+                raise InputError(f"TRI amplitude {fmt(xa)} must be >= 0", args[1].loc,
+                                 "give the amplitude as a positive value; a phase of 180 "
+                                 "starts the waveform downwards")
+            if not 0 < rnd <= 0.5:
+                raise InputError(f"TRI round = {fmt(rnd)} must be in (0, 0.5]", args[4].loc,
+                                 "round is the fraction of the period spent in each rounded "
+                                 f"reversal (default {fmt(TRI_ROUND)}); 0.5 gives a sine")
+            if td < 0:
+                raise InputError(f"TRI td = {fmt(td)} s must be >= 0", args[3].loc)
+            return Waveform("tri", (xo, xa, freq, td, rnd, phase))
         if kind == "pwl":
             if len(args) < 2 or len(args) % 2:
                 raise InputError(f"PWL needs time-value pairs, found {len(args)} values", g.loc,
@@ -869,8 +890,8 @@ class Elaborator:
             t = np.array(ts, dtype=float) + td
             return Waveform("pwl", (), t=t, y=np.array(ys, dtype=float), repeat=repeat)
         raise InputError(f"unknown waveform '{g.name.text}'", g.loc,
-                         _hint_close(kind, ["SIN", "PULSE", "PWL", "EXP", "CSV"],
-                                     "waveforms: DC, SIN, PULSE, PWL, EXP, CSV"))
+                         _hint_close(kind, ["SIN", "PULSE", "PWL", "EXP", "TRI", "CSV"],
+                                     "waveforms: DC, SIN, PULSE, PWL, EXP, TRI, CSV"))
 
     def _csv(self, g: Group, kvs: list[KV], scope: _Scope, su: Unit | None,
              name: str) -> Waveform:

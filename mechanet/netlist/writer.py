@@ -52,7 +52,7 @@ def waveform_text(wf: Waveform) -> str:
     k = wf.kind
     if k == "dc":
         return f"DC {num(wf.args[0] if wf.args else 0.0)}"
-    if k in ("sin", "pulse", "exp"):
+    if k in ("sin", "pulse", "exp", "tri"):
         return pre + f"{k.upper()}(" + " ".join(num(a) for a in wf.args) + ")"
     if k == "pwl":
         assert wf.t is not None and wf.y is not None

@@ -20,7 +20,8 @@ force, torque               ``I<name> ref n`` (SPICE current flows n+ -> n- thro
                             so it enters node n, as mechanet's source pushes on n)
 velocity, speed             ``V<name> n ref``; mechanet's F(el) = -i(V<name>)
 position, angle             V source of the derivative: SIN -> damped SIN with the amplitude
-                            and phase of the derivative; PWL / table -> PWL of the slopes
+                            and phase of the derivative; PWL / table -> PWL of the slopes;
+                            TRI -> repeating PWL of its (analytic) velocity
 gear lever screw rack       ideal transformer: ``E`` (v2 = n*v1) in series with a 0 V sense
 transformer                 source, and ``F`` (i1 = -n*i2) on port 1
 pmsg                        per phase a B voltage source Ke*w*sin(p*theta+theta0-phi), a 0 V
@@ -29,8 +30,10 @@ pmsg                        per phase a B voltage source Ke*w*sin(p*theta+theta0
                             torque is a B current source loading the shaft node
 ==========================  ==================================================================
 
-Sources keep their waveform (DC SIN PULSE PWL EXP; CSV tables become PWL).  SPICE reads a zero
-PULSE rise/fall time as TSTEP, so zero edges are written as a tiny time instead.
+Sources keep their waveform (DC SIN PULSE PWL EXP; CSV tables become PWL; TRI, which ngspice
+lacks, becomes a repeating PWL of one period of the displacement, or of the velocity for a
+position source, with 64 segments per rounded reversal).  SPICE reads a zero PULSE rise/fall
+time as TSTEP, so zero edges are written as a tiny time instead.
 """
 from __future__ import annotations
 
@@ -41,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..netlist.circuit import GROUND, Circuit, Element, Waveform
+from ..netlist.circuit import GROUND, TRI_ROUND, Circuit, Element, Waveform
 
 # Near-ideal switch diode (see the module docstring).
 SWITCH_IS = 1e-12
@@ -50,6 +53,9 @@ SWITCH_RS = 1e-4
 # Coulomb friction smoothing velocity: F = fc*tanh(v/vs).
 COULOMB_VS = 1e-4
 PMSG_PHASES = (0.0, 2 * math.pi / 3, -2 * math.pi / 3)
+# TRI has no ngspice equivalent: it is written as a repeating PWL with this many segments
+# across each rounded reversal (plateaus are exact with their two end points).
+TRI_PWL_POINTS = 64
 
 _PROBE = re.compile(r"\b([A-Za-z_]\w*)\s*\(([^()]*)\)")
 _ACROSS = {"v", "vel", "w", "omega"}
@@ -284,11 +290,53 @@ class _Exporter:
                           "(ramps centred on the corners keep the integral exact)")
             pts = " ".join(f"{_num(x)} {_num(y)}" for x, y in zip(ts, ys))
             return dc + f"PWL({pts}){rep}"
+        if k == "tri":
+            return dc + self.tri_pwl(el, a, order)
         if k == "exp":
             if order:
                 raise self.err(el, "the derivative of an EXP source is not exported")
             return dc + "EXP(" + " ".join(_num(x) for x in a) + ")"
         raise self.err(el, f"unknown waveform '{k}'")
+
+    def tri_pwl(self, el: Element, args: list[float], order: int) -> str:
+        """TRI (no ngspice equivalent) as a repeating PWL of one period of the waveform
+        (order 0) or of its velocity (order 1, position sources), sampled from the solver's
+        own routine: the plateau ends (where x is linear and v constant, so the PWL is exact
+        between them) and TRI_PWL_POINTS segments across every rounded reversal.  The period
+        starts at td and repeats with r=td; before td ngspice holds the first value, which is
+        the waveform's value at td, as in mechanet.  Sampled error inside a reversal: about
+        (pi/N)^2/8 of V*tau/pi on x, of V on v (N = TRI_PWL_POINTS)."""
+        from ..solvers.kernels_common import tri_eval
+
+        xo, xa, freq, td, rnd, phase = (list(args) + [0.0, TRI_ROUND, 0.0][len(args) - 3:])[:6]
+        period = 1.0 / freq
+        ts = {td, td + period}
+        # every reversal transition touching [td, td + T], split into TRI_PWL_POINTS segments
+        # (its end points are the plateau ends)
+        tau = rnd * period
+        j = math.floor(2.0 * (phase / 360.0 - 0.25)) - 2
+        while True:
+            t_rev = td + (0.25 + 0.5 * j - phase / 360.0) * period
+            if t_rev - 0.5 * tau > td + period:
+                break
+            for i in range(TRI_PWL_POINTS + 1):
+                x = t_rev - 0.5 * tau + tau * i / TRI_PWL_POINTS
+                if td <= x <= td + period:
+                    ts.add(x)
+            j += 1
+        ts_sorted = sorted(ts)
+        keep = [ts_sorted[0]]
+        for x in ts_sorted[1:]:
+            if x - keep[-1] > period * 1e-12:
+                keep.append(x)
+        keep[-1] = td + period
+        ys = [tri_eval(xo, xa, freq, td, rnd, phase, x, order) for x in keep]
+        ys[-1] = ys[0]               # exactly periodic
+        what = "velocity" if order else "displacement"
+        self.note(f"  {el.name}: TRI -> PWL of the {what} over one period, "
+                  f"{TRI_PWL_POINTS} segments per rounded reversal, repeated (r={td:.6g})")
+        pts = " ".join(f"{_num(x)} {_num(y)}" for x, y in zip(keep, ys))
+        return f"PWL({pts}) r={_num(td)}"
 
     # -- elements -------------------------------------------------------------------------
     def element(self, el: Element) -> None:

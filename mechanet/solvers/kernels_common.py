@@ -4,8 +4,8 @@ integration loop template.
 The same source runs either compiled by numba (``MECHANET_JIT=1``, opt-in) or as plain Python, so the two execution modes cannot drift apart.
 
 Waveform encoding (arrays, one row per source): kind code (0 dc, 1 sin, 2 pulse, 3 pwl/table,
-4 exp), 7 arguments, the PWL table as a slice of flat arrays (offset, length), the PWL repeat time
-(or -1), the derivative flag and a scale.
+4 exp, 5 tri), 7 arguments, the PWL table as a slice of flat arrays (offset, length), the PWL
+repeat time (or -1), the derivative flag and a scale.
 """
 from __future__ import annotations
 
@@ -14,6 +14,8 @@ import os
 
 import numpy as np
 
+from ..netlist.circuit import TRI_ROUND
+
 try:  # numba is optional: without it everything runs as Python.
     import numba
 
@@ -21,7 +23,7 @@ try:  # numba is optional: without it everything runs as Python.
 except ImportError:  # pragma: no cover
     _HAVE_NUMBA = False
 
-KIND_CODE = {"dc": 0, "sin": 1, "pulse": 2, "pwl": 3, "table": 3, "exp": 4}
+KIND_CODE = {"dc": 0, "sin": 1, "pulse": 2, "pwl": 3, "table": 3, "exp": 4, "tri": 5}
 
 
 def jit_enabled() -> bool:
@@ -51,7 +53,8 @@ def routines_for_mode() -> dict:
         import types
 
         ns = dict(globals())
-        for name in ("pwl_eval", "wave", "sources", "sources_many", "lu_factor", "lu_solve"):
+        for name in ("pwl_eval", "tri_eval", "wave", "sources", "sources_many", "lu_factor",
+                     "lu_solve"):
             fn = globals()[name]
             ns[name] = numba.njit(cache=True)(types.FunctionType(fn.__code__, ns, name))
         _JIT_NS = ns
@@ -204,6 +207,63 @@ def wave(k, a, tt, yy, off, n, rep, der, scale, t, order):
             e = math.exp(-(t - td2) / tau2)
             out += (v1 - v2) * (1 - e) if order == 0 else (v1 - v2) * (-1.0) ** (order + 1) * e / tau2 ** order
         return out
+    if k == 5:
+        return tri_eval(a[0], a[1], a[2], a[3], a[4], a[5], t, order)
+    return 0.0
+
+
+def tri_eval(xo, xa, freq, td, rnd, phase, t, order):
+    """d^order/dt^order of TRI(xo xa freq td round phase) at t (any order >= 0).
+
+    Velocity: a square wave +/-V whose reversals are half-cosine transitions of duration
+    tau = rnd*T (T = 1/freq) centred on the displacement extremes.  Between two transition
+    midpoints (half a period) the displacement changes by 2*V*tau/pi (two half transitions)
+    + V*(T/2 - tau) (the plateau) = 2*xa, hence V = 2*xa / (T/2 - tau + 2*tau/pi) and the
+    extremes are exactly xo +/- xa.  Phase 0 puts t = td in the middle of a +V plateau at
+    x = xo; before td the waveform holds its value at td.
+
+    In the half period around a maximum, with d = time from the maximum and k = pi/tau:
+      |d| <= tau/2: x = xo + xa + (V/k)*(cos(k*d) - 1), d^n x = (V/k)*k^n*cos(k*d + n*pi/2)
+      |d| >  tau/2: x = xo + xa - V/k - V*(|d| - tau/2), v = -V*sign(d), higher ones 0,
+    and around a minimum the mirror image (x - xo and every derivative change sign).
+    """
+    if t < td:
+        if order > 0:
+            return 0.0
+        t = td
+    period = 1.0 / freq
+    tau = rnd * period
+    half = 0.5 * tau
+    vel = 2.0 * xa / (0.5 * period - tau + 2.0 * tau / math.pi)
+    kk = math.pi / tau
+    p = freq * (t - td) + phase / 360.0
+    p -= math.floor(p)
+    w = p * period
+    if w < 0.5 * period:
+        d = w - 0.25 * period       # around the maximum at T/4
+        sg = 1.0
+    else:
+        d = w - 0.75 * period       # around the minimum at 3T/4
+        sg = -1.0
+    if abs(d) <= half:
+        c = math.cos(kk * d)
+        if order == 0:
+            return xo + sg * (xa + vel / kk * (c - 1.0))
+        m = order % 4
+        if m == 0:
+            f = c
+        elif m == 1:
+            f = -math.sin(kk * d)
+        elif m == 2:
+            f = -c
+        else:
+            f = math.sin(kk * d)
+        return sg * vel * kk ** (order - 1) * f
+    sd = 1.0 if d > 0.0 else -1.0
+    if order == 0:
+        return xo + sg * (xa - vel / kk - vel * (abs(d) - half))
+    if order == 1:
+        return -sg * sd * vel
     return 0.0
 
 
@@ -248,6 +308,10 @@ def encode_waveforms(wfs) -> tuple:
             td2 = a[4] if a[4] is not None else td1 + tau1
             tau2 = a[5] or tau1
             args = [a[0], a[1], td1, tau1, td2, tau2]
+        elif wf.kind == "tri":
+            if len(args) < 3:
+                raise ValueError("a TRI waveform needs at least xo, xa and freq")
+            args = args + [0.0, TRI_ROUND, 0.0][len(args) - 3:]
         for i, v in enumerate(args[:7]):
             wa[j, i] = float(v)
         if wf.kind in ("pwl", "table") and wf.t is not None:

@@ -5,9 +5,11 @@ and the compiled paths).
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ..netlist.circuit import Waveform
+from ..netlist.circuit import TRI_ROUND, Waveform
 
 
 def breakpoints(wf: Waveform, tstop: float) -> list[float]:
@@ -36,6 +38,8 @@ def breakpoints(wf: Waveform, tstop: float) -> list[float]:
         tau1 = a[3] if len(a) > 3 else 1.0
         td2 = a[4] if len(a) > 4 else td1 + tau1
         out += [td1, td2]
+    elif k == "tri":
+        out += tri_breakpoints(a, tstop)
     elif k in ("pwl", "table") and wf.t is not None:
         ts = [float(x) for x in wf.t]
         out.extend(ts)
@@ -51,3 +55,27 @@ def breakpoints(wf: Waveform, tstop: float) -> list[float]:
                     if len(out) > 2_000_000:
                         break
     return sorted({x for x in out if 0.0 < x <= tstop})
+
+
+def tri_breakpoints(args, tstop: float, limit: int = 2_000_000) -> list[float]:
+    """TRI(xo xa freq td round phase): td, and the start and end of every reversal transition
+    in (td, tstop].  There the acceleration (0 on the plateaus, -/+V*(pi/tau)*sin(...) in a
+    transition) is continuous but has a corner: the jerk jumps between 0 and -/+V*(pi/tau)^2.
+    With round = 0.5 the transitions fill the period and the waveform is a sine: only td
+    remains."""
+    a = list(args) + [0.0, TRI_ROUND, 0.0][max(len(args) - 3, 0):]
+    freq, td, rnd, phase = float(a[2]), float(a[3]), float(a[4]), float(a[5])
+    out = [td] if td > 0 else []
+    if not (freq > 0) or rnd >= 0.5:
+        return out
+    period = 1.0 / freq
+    half = 0.5 * rnd * period
+    # reversals (extremes) at td + (1/4 + j/2 - phase/360) * T for integer j
+    j = math.floor(2.0 * (phase / 360.0 - 0.25) - 2.0 * half / period) - 1
+    while True:
+        t_rev = td + (0.25 + 0.5 * j - phase / 360.0) * period
+        if t_rev - half > tstop or len(out) > limit:
+            break
+        out.extend(x for x in (t_rev - half, t_rev + half) if td < x <= tstop)
+        j += 1
+    return out
