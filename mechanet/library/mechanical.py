@@ -96,13 +96,14 @@ def transformer_stamp(b, p1, n1, p2, n2, n):
 
 
 # Speed ratio n = across(port 1) / across(port 0) of each grounded two-port transducer, as a
-# function of a parameter getter; shared by the stamps, the structural index reduction and the
-# model reduction so that the three cannot disagree.
+# function of a parameter getter (and of the constant pi, which the model reduction passes as
+# sympy's); shared by the stamps, the structural index reduction and the model reduction so
+# that the three cannot disagree.
 TRANSDUCER_RATIO = {
-    "gear": lambda p: p("ratio"),
-    "lever": lambda p: p("ratio"),
-    "screw": lambda p: 2 * pi / p("lead"),
-    "rack": lambda p: 1 / p("radius"),
+    "gear": lambda p, pi=pi: p("ratio"),
+    "lever": lambda p, pi=pi: p("ratio"),
+    "screw": lambda p, pi=pi: 2 * pi / p("lead"),
+    "rack": lambda p, pi=pi: 1 / p("radius"),
 }
 
 
