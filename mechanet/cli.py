@@ -53,6 +53,44 @@ class _Progress:
             sys.stderr.flush()
 
 
+def _periodic_args(args) -> dict:
+    """--periodic PERIOD|auto [--periodic-tol TOL] [--periodic-max N] [--periodic-keep K]: the
+    periodic keywords of Model.tran, overriding the netlist's .options (None = not given)."""
+    kw = {}
+    if args.periodic is not None:
+        text = args.periodic.strip()
+        if text.lower() == "auto":
+            kw["periodic"] = "auto"
+        else:
+            from .netlist.values import read_value
+
+            try:
+                q = read_value(text, None, None, "param")
+                kw["periodic"] = float(q.value if hasattr(q, "value") else q)
+            except InputError:
+                raise InputError(f"--periodic: '{text}' is neither a period in s nor auto")
+            if not kw["periodic"] > 0:
+                raise InputError(f"--periodic {text}: the period must be > 0")
+    for name in ("periodic_tol", "periodic_max", "periodic_keep"):
+        v = getattr(args, name)
+        if v is not None:
+            kw[name] = v
+    return kw
+
+
+def _positive(kind, low=None):
+    def conv(text):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+        if (low is None and not v > 0) or (low is not None and v < low):
+            raise argparse.ArgumentTypeError(
+                f"{text} must be {'> 0' if low is None else f'>= {low}'}")
+        return v
+    return conv
+
+
 def cmd_run(args) -> int:
     from . import api
     from .reports.csvout import write_csv
@@ -63,8 +101,12 @@ def cmd_run(args) -> int:
     for k, v in runtime.items():
         model.set(k, v)
     circuit = model.circuit
+    tran_kw = _periodic_args(args)
+    if tran_kw and not any(a.kind == "tran" for a in circuit.analyses):
+        raise InputError("--periodic options need a .tran analysis in the netlist",
+                         hint="add e.g. '.tran 1u 1' (tstop bounds the periodic run)")
     prog = _Progress(not args.quiet, Path(args.file).name)
-    results = model.run(progress=prog)
+    results = model.run(progress=prog, **tran_kw)
     prog.done()
     out = Path(args.output) if args.output else Path(args.file).with_suffix(".csv")
     if circuit.title and not args.quiet:
@@ -94,6 +136,12 @@ def cmd_run(args) -> int:
                 print(f"{res.analysis}: {st.get('steps', 0)} steps, {st.get('rejected', 0)} "
                       f"rejected, {st.get('events', 0)} switching events, "
                       f"{st.get('seconds', 0):.3g} s")
+            per = st.get("periodic")
+            if per:
+                state = "converged" if per["converged"] else "NOT converged"
+                print(f"periodic: {state} after {per['periods']} periods of "
+                      f"{per['period']:.6g} s (residual {per['residual']:.3g}, tolerance "
+                      f"{per['tol']:g}); kept {res.t[0]:.6g} .. {res.t[-1]:.6g} s")
             print(f"wrote {path}")
         if args.plot:
             from .reports.plot import plot
@@ -183,6 +231,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true")
     p.add_argument("--jit", action="store_true",
                    help="compile kernels and the integrator with numba (cached on disk)")
+    p.add_argument("--periodic", metavar="PERIOD|auto",
+                   help="run period after period until two successive periods agree, keep "
+                        "the last (tstop of .tran is the time limit); overrides .options "
+                        "periodic=")
+    p.add_argument("--periodic-tol", type=_positive(float), metavar="TOL",
+                   help="relative tolerance between successive periods (default 1e-3)")
+    p.add_argument("--periodic-max", type=_positive(int, 2), metavar="N",
+                   help="most periods to run (default 50)")
+    p.add_argument("--periodic-keep", type=_positive(int, 1), metavar="K",
+                   help="periods kept in the result (default 1)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("equations", help="print the DAE built from the netlist")
     p.add_argument("file")

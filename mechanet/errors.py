@@ -70,3 +70,16 @@ class InputWarning(UserWarning):
     def __str__(self) -> str:
         where = f"{self.loc}: " if self.loc else ""
         return f"{where}warning: {self.message}"
+
+
+class SimulationWarning(UserWarning):
+    """A run that completed but whose result deserves the user's attention (e.g. a periodic
+    steady state not reached within the limits).  The CLI prints it as ``warning: ...``."""
+
+    def __init__(self, message: str, time: float | None = None):
+        super().__init__(message)
+        self.message = message
+        self.time = time
+
+    def __str__(self) -> str:
+        return self.message

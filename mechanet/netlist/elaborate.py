@@ -1019,9 +1019,14 @@ class Elaborator:
                                                      "stop": stop, "step": step}, c.loc))
 
     def _options(self, c: DotCard, env: Mapping[str, Quantity]) -> None:
+        # Periodic steady state (solvers.analysis.Model.tran): periodic=<period in s>|auto,
+        # periodic_tol in (0, 1), periodic_max integer >= 2, periodic_keep integer in
+        # [1, periodic_max] (defaults 1e-3, 50, 1 for the combination check).
+        periodic = ("periodic", "periodic_tol", "periodic_max", "periodic_keep")
+        opts = self.circuit.options
         for it in c.items:
             if isinstance(it, Word):
-                if it.low in KNOWN_OPTIONS:
+                if it.low in KNOWN_OPTIONS or it.low in periodic:
                     raise InputError(f"option {it.text} needs a value", it.loc,
                                      f"write .options {it.low}=...")
                 warnings.warn(InputWarning(f"unknown option '{it.text}' kept", it.loc),
@@ -1039,6 +1044,32 @@ class Elaborator:
                     raise InputError(f"method={it.value.text}: expected gear or trap",
                                      it.value.loc, "write .options method=gear")
                 self.circuit.options["method"] = m
+                continue
+            if key == "periodic" and it.value.low == "auto":
+                opts[key] = "auto"
+                continue
+            if key in periodic:
+                v = self._cval(it.value, _S if key == "periodic" else unit("1"), env, key)
+                if key == "periodic" and not (v > 0 and math.isfinite(v)):
+                    raise InputError(f"option periodic = {fmt(v)} s must be > 0",
+                                     it.value.loc, "write .options periodic=<period in s> "
+                                                   "or periodic=auto")
+                if key == "periodic_tol" and not 0 < v < 1:
+                    raise InputError(f"option periodic_tol = {fmt(v)} must be in (0, 1)",
+                                     it.value.loc, "a relative tolerance, e.g. 1e-3")
+                low = {"periodic_max": 2, "periodic_keep": 1}.get(key)
+                if low is not None:
+                    if v != int(v) or v < low:
+                        raise InputError(f"option {key} = {fmt(v)} must be an integer >= {low}",
+                                         it.value.loc)
+                    v = int(v)
+                opts[key] = v
+                if key in ("periodic_max", "periodic_keep") \
+                        and opts.get("periodic_keep", 1) > opts.get("periodic_max", 50):
+                    raise InputError(f"option periodic_keep = {opts.get('periodic_keep', 1)} "
+                                     f"is more than periodic_max = "
+                                     f"{opts.get('periodic_max', 50)}", it.value.loc,
+                                     "the kept periods are among the periods run")
                 continue
             if key in KNOWN_OPTIONS:
                 v = self._cval(it.value, unit("1"), env, key)

@@ -6,13 +6,15 @@ reuses the same compiled kernels.
 """
 from __future__ import annotations
 
+import math
 import time as _time
+import warnings
 from typing import Callable
 
 import numpy as np
 
 from ..analogies import DOMAINS
-from ..errors import InputError
+from ..errors import InputError, InputWarning, SimulationWarning
 from ..library import get as get_component
 from ..netlist.circuit import Circuit
 from . import structure
@@ -65,11 +67,35 @@ class Model:
     # -- analyses -----------------------------------------------------------------------------
     def tran(self, tstop: float, tstep: float = 0.0, tstart: float = 0.0, tmax: float = 0.0,
              uic: bool = False, progress: Callable[[float], None] | None = None,
+             periodic: float | str | None = None, periodic_tol: float | None = None,
+             periodic_max: int | None = None, periodic_keep: int | None = None,
              **options) -> Result:
+        """Transient analysis from tstart to tstop.
+
+        ``periodic=P`` (seconds, or ``"auto"`` for the common period of the periodic sources)
+        runs period after period until two successive periods agree within ``periodic_tol``
+        (default 1e-3, see ``transient.periodic_residual``), at most ``periodic_max`` (50)
+        periods and never past tstop, and returns only the last ``periodic_keep`` (1) periods,
+        with absolute times; ``result.stats["periodic"]`` tells how it went.  None takes the
+        netlist's ``.options periodic=...``; 0 or False switches a netlist's option off."""
         opts = TranOptions(tstop=tstop, tstep=tstep, tstart=tstart, tmax=tmax, uic=uic)
-        for k, v in {**self._circuit_options(), **options}.items():
-            if hasattr(opts, k):
+        copts = self._circuit_options()
+        given = {"period": periodic, "periodic_tol": periodic_tol,
+                 "periodic_max": periodic_max, "periodic_keep": periodic_keep}
+        for k, v in {**copts, **options}.items():
+            if hasattr(opts, k) and k not in given:
                 setattr(opts, k, v)
+        spec = {**{k: v for k, v in copts.items() if k in given},
+                **{k: v for k, v in given.items() if v is not None}}
+        if spec.get("period"):
+            for k, v in self._periodic_options(spec, tstart, tstop).items():
+                setattr(opts, k, v)
+            if opts.periodic_tol < opts.reltol:
+                warnings.warn(InputWarning(
+                    f"periodic_tol = {opts.periodic_tol:g} is below reltol = {opts.reltol:g}: "
+                    "successive periods differ by about reltol from the integration alone, so "
+                    "the periodic steady state may never be reached; tighten reltol"),
+                    stacklevel=2)
         x0 = None
         if self.circuit.ic or uic:
             x0 = np.zeros(self.system.n)
@@ -85,10 +111,29 @@ class Model:
         c0 = _time.perf_counter()
         T, X, DX, modes, stats = tr.run()
         stats["seconds"] = _time.perf_counter() - c0
-        res = self._result("tran", T, X, stats, DX=DX)
-        res.events = [Event(*e) for e in tr.events]
+        k0 = tr.kept_index
+        if k0 > 0:
+            # Only the kept periods are returned; integrated positions/angles stay absolute.
+            dt = np.diff(T[:k0 + 1])
+            x_int0 = np.sum(0.5 * (X[:, 1:k0 + 1] + X[:, :k0]) * dt, axis=1)
+            T, X, DX = T[k0:], X[:, k0:], DX[:, k0:]
+        else:
+            x_int0 = None
+        res = self._result("tran", T, X, stats, DX=DX, x_int0=x_int0)
+        res.events = [Event(*e) for e in tr.events if e[0] >= T[0]]
         if res.energy is not None:
-            res.energy.impact = tr.impact
+            res.energy.impact = tr.impact - tr.kept_impact
+        if tr.periodic is not None:
+            stats["periodic"] = info = tr.periodic
+            if not info["converged"]:
+                why = {"tstop": f"tstop = {tstop:g} s", "periodic_max":
+                       f"periodic_max = {opts.periodic_max}"}.get(info["limit"], info["limit"])
+                warnings.warn(SimulationWarning(
+                    f"periodic steady state not reached: after {info['periods']} periods of "
+                    f"{info['period']:.6g} s ({why}) the last two differ by a residual of "
+                    f"{info['residual']:.3g} > periodic_tol = {info['tol']:g}; the result "
+                    f"holds the last {opts.periodic_keep} period(s) anyway (raise "
+                    f"periodic_max or tstop)", float(T[-1])), stacklevel=2)
         if tstart > 0:
             keep = T >= tstart
             res.t = T[keep]
@@ -132,8 +177,9 @@ class Model:
         res.sweep = values
         return res
 
-    def run(self, progress=None) -> list[Result]:
-        """Every analysis of the netlist, in order."""
+    def run(self, progress=None, **tran_options) -> list[Result]:
+        """Every analysis of the netlist, in order; ``tran_options`` (e.g. ``periodic=...``)
+        are passed to ``tran``."""
         out = []
         if not self.circuit.analyses:
             raise InputError("the netlist has no analysis (.tran, .op or .dc)",
@@ -143,7 +189,7 @@ class Model:
             if an.kind == "tran":
                 out.append(self.tran(a["tstop"], a.get("tstep", 0.0), a.get("tstart", 0.0),
                                      a.get("tmax", 0.0) or 0.0, bool(a.get("uic", False)),
-                                     progress=progress))
+                                     progress=progress, **tran_options))
             elif an.kind == "op":
                 out.append(self.op())
             elif an.kind == "dc":
@@ -170,7 +216,43 @@ class Model:
                         "integration is not implemented"))
             elif k == "maxord":
                 o["maxord"] = int(v)
+            elif k == "periodic":
+                o["period"] = v
+            elif k in ("periodic_tol", "periodic_max", "periodic_keep"):
+                o[k] = v
         return o
+
+    def _periodic_options(self, spec: dict, tstart: float, tstop: float) -> dict:
+        """Validated TranOptions fields of a periodic run (the netlist's options were checked
+        with their lines already; this checks API/CLI values and the combination)."""
+        period = spec["period"]
+        if isinstance(period, str):
+            if period.strip().lower() != "auto":
+                raise InputError(f"periodic = '{period}': expected a period in s or auto")
+            period = infer_period(self.system, tstop - tstart)
+        period = float(period)
+        tol = float(spec.get("periodic_tol", 1e-3))
+        nmax, keep = spec.get("periodic_max", 50), spec.get("periodic_keep", 1)
+        if not (period > 0 and math.isfinite(period)):
+            raise InputError(f"periodic = {period:g} s must be > 0")
+        if not 0 < tol < 1:
+            raise InputError(f"periodic_tol = {tol:g} must be in (0, 1)")
+        if float(nmax) != int(nmax) or int(nmax) < 2:
+            raise InputError(f"periodic_max = {nmax} must be an integer >= 2")
+        if float(keep) != int(keep) or int(keep) < 1:
+            raise InputError(f"periodic_keep = {keep} must be an integer >= 1")
+        nmax, keep = int(nmax), int(keep)
+        if keep > nmax:
+            raise InputError(f"periodic_keep = {keep} is more than periodic_max = {nmax}")
+        nfit = int(math.floor((tstop - tstart) / period + 1e-9))
+        if nfit < max(2, keep):
+            raise InputError(
+                f"periodic: .tran tstop = {tstop:g} s leaves room for {nfit} period(s) of "
+                f"{period:.6g} s from tstart = {tstart:g} s; at least {max(2, keep)} are needed",
+                hint="tstop bounds a periodic run: set it to the longest time you accept, "
+                     f"e.g. {tstart + nmax * period:.6g} for periodic_max = {nmax} periods")
+        return {"period": period, "periodic_tol": tol, "periodic_max": nmax,
+                "periodic_keep": keep}
 
     def _stored_energy_fn(self):
         """Total stored energy at (x, t), J (used around switching re-initialisations)."""
@@ -185,7 +267,10 @@ class Model:
         return stored
 
     def _result(self, kind: str, T: np.ndarray, X: np.ndarray, stats: dict,
-                U: np.ndarray | None = None, DX: np.ndarray | None = None) -> Result:
+                U: np.ndarray | None = None, DX: np.ndarray | None = None,
+                x_int0: np.ndarray | None = None) -> Result:
+        """``x_int0``: integral of every unknown before T[0] (the start values of the
+        integrated positions/angles when only the end of a run is kept)."""
         if U is None:
             U = _source_matrix(self.system, self.kernels, T)
         if DX is None:
@@ -202,6 +287,8 @@ class Model:
                 if dom.integral and "#" not in node:
                     v = X[idx]
                     pos = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * np.diff(T))])
+                    if x_int0 is not None:
+                        pos += x_int0[idx]
                     signals[f"{dom.integral}({node})"] = pos
                     units[f"{dom.integral}({node})"] = dom.integral_unit
         energy = None
@@ -218,6 +305,49 @@ class Model:
             energy = EnergyReport(_merge(terms))
         return Result(kind, T, signals, units, energy=energy, stats=stats,
                       node_domains=dict(self.circuit.node_domains))
+
+
+def infer_period(system: System, span: float) -> float:
+    """The period of ``periodic=auto``: the longest period among the sources that repeat
+    (SIN without damping, PULSE with a period shorter than the run, TRI, PWL with r=), which
+    must be a whole multiple of every other one.  Sources that settle to a constant (DC, EXP,
+    damped SIN, a single PULSE, PWL without r=, CSV data, held after their last sample) do not
+    set the period."""
+    periods: list[tuple[str, float]] = []
+    for src in system.sources:
+        wf, a = src.waveform, src.waveform.args
+        per = None
+        if wf.kind == "sin" and len(a) > 2 and a[1] != 0 and a[2] > 0:
+            theta = a[4] if len(a) > 4 else 0.0
+            if theta < 0:
+                raise InputError(f"periodic=auto: {src.element} is a growing SIN (theta = "
+                                 f"{theta:g}), it has no periodic steady state")
+            if theta == 0:
+                per = 1.0 / a[2]
+        elif wf.kind == "tri" and len(a) > 2 and a[2] > 0:
+            per = 1.0 / a[2]
+        elif wf.kind == "pulse" and len(a) > 6 and 0 < a[6] < span and a[0] != a[1]:
+            per = a[6]
+        elif wf.kind == "pwl" and wf.repeat is not None and wf.t is not None and len(wf.t) > 1:
+            if float(wf.t[-1]) - wf.repeat > 0:
+                per = float(wf.t[-1]) - wf.repeat
+        if per is not None:
+            periods.append((src.element, float(per)))
+    if not periods:
+        raise InputError("periodic=auto: no source repeats (SIN, PULSE with a period, TRI, "
+                         "PWL with r=)", hint="give the period: .options periodic=<seconds> or "
+                                              "--periodic <seconds>")
+    name, period = max(periods, key=lambda p: p[1])
+    for other, per in periods:
+        ratio = period / per
+        if abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise InputError(
+                f"periodic=auto: the periods of {name} ({period:.6g} s) and {other} "
+                f"({per:.6g} s) have no common fundamental that auto accepts (the longest "
+                "must be a whole multiple of the others)",
+                hint="give the common period: .options periodic=<seconds> or --periodic "
+                     "<seconds>")
+    return period
 
 
 def _source_matrix(system: System, kernels, T: np.ndarray) -> np.ndarray:

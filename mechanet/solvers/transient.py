@@ -42,6 +42,13 @@ class TranOptions:
     hmin: float = 0.0
     zeno_events: int = 200          # switchings of one element within zeno_window -> Zeno
     max_steps: int = 50_000_000
+    # Periodic steady state (period > 0): run period after period from tstart until the last
+    # two periods agree within periodic_tol (see periodic_residual), at least
+    # max(2, periodic_keep) and at most periodic_max periods, and never past tstop.
+    period: float = 0.0
+    periodic_tol: float = 1e-3
+    periodic_max: int = 50
+    periodic_keep: int = 1
 
 
 class _Sources:
@@ -180,7 +187,13 @@ def _mode_text(kind: str, s: float, sig: float) -> str:
 
 
 class Transient:
-    """One transient run; ``run()`` returns (t, X, DX, modes, stats)."""
+    """One transient run; ``run()`` returns (t, X, DX, modes, stats).
+
+    With ``opts.period > 0`` the run stops at the first period boundary where the periodic
+    steady state is reached (or at the limits); ``kept_index`` is then the index of the first
+    point of the last ``periodic_keep`` periods, ``kept_impact`` the switching-impact energy
+    accumulated before it and ``periodic`` the summary (period, periods, converged, residual,
+    residuals, limit)."""
 
     CHUNK = 20000   # output points per buffer
 
@@ -207,6 +220,9 @@ class Transient:
         self._u = np.zeros(3 * len(system.sources))
         self._g = np.zeros(max(n, 1))
         self._swbuf = np.zeros((max(n, 1), 6))
+        self.kept_index = 0
+        self.kept_impact = 0.0
+        self.periodic: dict | None = None
 
     # -- kernels ------------------------------------------------------------------------------
     def _src(self, t: float) -> np.ndarray:
@@ -363,6 +379,26 @@ class Transient:
             node_scale = np.max(st.scale[st.node_rows]) if len(st.node_rows) else 0.0
             st._vscale = np.maximum(np.maximum(st._vscale, np.abs(sv[:st.nsw, 0])), node_scale)
 
+    def _period_residual(self, T, X, DX, marks, t0, period) -> float:
+        """Residual of the period just completed against the one before (see
+        periodic_residual); T, X, DX are the segment lists of run()."""
+        n = len(marks) - 1
+
+        def one(k):     # period k (1-based), from the last point before it
+            a, b = marks[k - 1], marks[k]
+            tt = np.concatenate([T[a - 1][-1:]] + T[a:b])
+            xx = np.concatenate([X[a - 1][-1:]] + X[a:b])
+            d0 = DX[a - 1]      # None for the initial point: the first step's derivative
+            d0 = d0[-1:] if d0 is not None else (DX[a][:1] if b > a else np.zeros_like(xx[:1]))
+            return tt - (t0 + (k - 1) * period), xx, np.concatenate([d0] + DX[a:b])
+
+        st = self.st
+        rows = np.flatnonzero(st.diff)
+        kinematic = {var for var, _ in self.sys.integrators}
+        shift = np.array([int(i) in kinematic for i in rows], dtype=bool)
+        return periodic_residual(*one(n - 1), *one(n), rows, self.opts.periodic_tol,
+                                 st.abstol, shift)
+
     def _stored(self, x, t) -> float:
         fn = getattr(self, "stored_fn", None)
         return 0.0 if fn is None else fn(x, t)
@@ -372,10 +408,16 @@ class Transient:
         o = self.opts
         st = self.st
         t0, tstop = o.tstart, o.tstop
-        span = tstop - t0
-        if not span > 0:
+        if not tstop - t0 > 0:
             raise SimulationError("tstop must be greater than tstart")
-        hmax = o.tmax if o.tmax > 0 else span / 50.0
+        period = float(o.period) if o.period else 0.0
+        if period > 0:
+            # Whole periods only: the run ends on a period boundary, by tstop at the latest.
+            nfit = int(np.floor((tstop - t0) / period + 1e-9))
+            nper_max = max(1, min(int(o.periodic_max), nfit))
+            tstop = t0 + nper_max * period
+        span = tstop - t0
+        hmax = o.tmax if o.tmax > 0 else min(span, period or span) / 50.0
         hmin = o.hmin if o.hmin > 0 else span * 1e-14
         self._h_tiny = max(span * 1e-10, 1e-13)
         bps = np.array([b for b in st.src.breakpoints(tstop) if b > t0] or [2 * tstop + 1.0])
@@ -411,9 +453,16 @@ class Transient:
         nchunks = 50 if self.progress else 1
         t_goal = t0 + span / nchunks
         mode_log = []
+        # Periodic runs: segment count of T at each period boundary (period k is
+        # T[marks[k-1]:marks[k]] after the last point of T[marks[k-1] - 1]), the impact energy
+        # there, and the residual of each period against the one before.
+        next_bd = t0 + period if period > 0 else np.inf
+        marks, impacts, residuals = [1], [0.0], []
+        limit = ""
         while True:
             state[7] = 0
-            code = self.k.advance(x, xp, state, min(t_goal, tstop), st.p, self.s, self.sig,
+            code = self.k.advance(x, xp, state, min(t_goal, tstop, next_bd), st.p, self.s,
+                                  self.sig,
                                   st.M, st.diff, st.scale, st._vscale, st.reltol, st.abstol,
                                   *self.wf, bps, st.sw_i, st.sw_diode, self.lim, bufT, bufX,
                                   bufD, self.stats)
@@ -455,6 +504,22 @@ class Transient:
                 self._update_vscale(x, t_new)
                 continue
             if code == 0:
+                if t >= next_bd - hmin:
+                    nper = len(marks)
+                    marks.append(len(T))
+                    impacts.append(self.impact)
+                    if nper >= 2:
+                        residuals.append(self._period_residual(T, X, DX, marks, t0, period))
+                    need = max(2, int(o.periodic_keep))
+                    if nper >= need and residuals[-1] <= o.periodic_tol:
+                        limit = "converged"
+                        break
+                    if nper >= nper_max:
+                        limit = "periodic_max" if nper_max == int(o.periodic_max) else "tstop"
+                        break
+                    next_bd = t0 + (nper + 1) * period
+                    if t < t_goal - hmin:
+                        continue
                 if t >= tstop - hmin:
                     break
                 if self.progress:
@@ -465,10 +530,62 @@ class Transient:
         Tarr = np.concatenate(T)
         Xarr = np.concatenate(X).T
         DXarr = np.concatenate(DX).T
+        if period > 0:
+            nper = len(marks) - 1
+            first = max(nper - int(o.periodic_keep), 0)
+            self.kept_index = sum(len(a) for a in T[:marks[first]]) - 1
+            self.kept_impact = impacts[first]
+            self.periodic = {"period": period, "periods": nper,
+                             "converged": limit == "converged",
+                             "residual": residuals[-1] if residuals else float("inf"),
+                             "tol": float(o.periodic_tol), "residuals": residuals,
+                             "limit": limit}
         stats = {"steps": int(self.stats[0]), "rejected": int(self.stats[1]),
                  "events": len(self.events), "newton": int(self.stats[2]),
                  "newton_failures": int(self.stats[3])}
         return Tarr, Xarr, DXarr, mode_log, stats
+
+
+def periodic_residual(pa, xa, dxa, pb, xb, dxb, rows, tol: float, abstol: float,
+                      shift=None) -> float:
+    """Largest difference between two periods of a waveform, each differential unknown
+    normalised by its own scale: max over i in rows and phase p of
+    |xb_i(p) - xa_i(p)| / (S_i + abstol / tol), S_i = max |x_i| over both periods.  So
+    residual <= tol means every unknown repeats within tol * S_i + abstol.  Where ``shift``
+    (one flag per row) is set, the unknown is a kinematic integral (rotor angle, position)
+    and is compared by its change from the period's first point: a rotor turning steadily
+    repeats its angle only modulo a revolution, and its rate is what must repeat.
+
+    pa, pb: phases (time minus the period's start) of each period's points, xa/xb and
+    dxa/dxb: values and derivatives there (points x unknowns).  Both waveforms are evaluated on
+    the union of their phase grids by cubic Hermite interpolation (values and the integrator's
+    derivatives), whose error is far below the tolerances (linear interpolation would add
+    (h*omega)^2/8, 2e-3 at 50 steps per period)."""
+    if rows.size == 0 or len(pa) < 2 or len(pb) < 2:
+        return 0.0
+    lo, hi = max(pa[0], pb[0]), min(pa[-1], pb[-1])
+    grid = np.union1d(pa, pb)
+    grid = grid[(grid >= lo) & (grid <= hi)]
+    xa, xb = xa[:, rows], xb[:, rows]
+    if shift is not None and np.any(shift):
+        xa = xa - np.where(shift, xa[0], 0.0)
+        xb = xb - np.where(shift, xb[0], 0.0)
+    ya = _hermite(pa, xa, dxa[:, rows], grid)
+    yb = _hermite(pb, xb, dxb[:, rows], grid)
+    scale = np.maximum(np.max(np.abs(xa), axis=0), np.max(np.abs(xb), axis=0))
+    diff = np.max(np.abs(yb - ya), axis=0)
+    return float(np.max(diff / (scale + abstol / tol)))
+
+
+def _hermite(t, x, dx, q):
+    """Cubic Hermite interpolation of x (points x columns, derivatives dx) at times q."""
+    i = np.clip(np.searchsorted(t, q, side="right") - 1, 0, len(t) - 2)
+    h = t[i + 1] - t[i]
+    s = np.where(h > 0, (q - t[i]) / np.where(h > 0, h, 1.0), 0.0)[:, None]
+    h = h[:, None]
+    s2, s3 = s * s, s * s * s
+    return ((2 * s3 - 3 * s2 + 1) * x[i] + (s3 - 2 * s2 + s) * h * dx[i]
+            + (3 * s2 - 2 * s3) * x[i + 1] + (s3 - s2) * h * dx[i + 1])
 
 
 def operating_point_state(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,
