@@ -1,4 +1,4 @@
-"""Command line: ``mechanet run|equations|analog|export-spice|check FILE``.
+"""Command line: ``mechanet run|equations|analog|export-spice|reduce|check FILE``.
 
 Exit codes: 0 ok, 1 simulation failure (no convergence, Zeno), 2 bad input (syntax, semantics,
 structure), 3 internal error (a bug: one line asking for a report; traceback with --debug).
@@ -76,6 +76,16 @@ def _periodic_args(args) -> dict:
         if v is not None:
             kw[name] = v
     return kw
+
+
+def _share(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 <= v < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be in [0, 1)")
+    return v
 
 
 def _positive(kind, low=None):
@@ -208,6 +218,64 @@ def cmd_export(args) -> int:
     return EXIT_OK
 
 
+def cmd_reduce(args) -> int:
+    """mechanet reduce FILE [-o OUT] [--explain] [--latex] [--keep NAME...]
+    [--inertia-share S] [--check] [--json FILE]"""
+    import json
+
+    from . import api
+    from .netlist.writer import write
+    from .reduction import reduce_circuit
+
+    params, _ = _parse_sets(args.set)
+    circuit = api.parse(args.file, params)
+    red = reduce_circuit(circuit, keep=args.keep or (), inertia_share=args.inertia_share)
+    for w in red.warnings:
+        sys.stderr.write(f"warning: {w}\n")
+    header = ["* reduced by mechanet from " + Path(args.file).name + " (mechanet reduce)"]
+    header += ["* " + l.text() + (f"  [{l.analog}]" if l.analog else "") for l in red.lumped]
+    header += [f"* dropped {name}: {100 * share:.3g} % of the dominant reflected inertia"
+               for name, share in red.dropped]
+    text = write(red.circuit)
+    title, _, body = text.partition("\n")
+    text = title + "\n" + "\n".join(header) + "\n" + body
+    if args.explain:
+        print("steps:")
+        for k, step in enumerate(red.steps, 1):
+            print(f"  {k:2d}. {step}")
+        print("lumped parameters:")
+        for l in red.lumped:
+            print("  " + l.text() + (f"  [{l.analog}]" if l.analog else ""))
+        if args.latex:
+            print("LaTeX:")
+            for line in red.latex():
+                print("  " + line)
+    if args.output:
+        Path(args.output).write_text(text)
+        if not args.quiet:
+            print(f"wrote {args.output}")
+    elif not args.explain:
+        sys.stdout.write(text)
+    summary = {"file": str(args.file), "inertia_share": args.inertia_share,
+               "lumped": [{"element": l.element, "param": l.param, "formula": str(l.formula),
+                           "value": l.value, "unit": l.unit, "origin": list(l.origin)}
+                          for l in red.lumped],
+               "dropped": [{"element": n, "share": s} for n, s in red.dropped],
+               "warnings": red.warnings}
+    if args.check:
+        from .reduction.check import compare, report_lines
+
+        comps = compare(circuit, red.circuit, jit=True if args.jit else None)
+        for line in report_lines(comps):
+            print(line)
+        summary["check"] = [{"label": c.label, "signal": c.signal, "nrmse": c.nrmse,
+                             "rms_original": c.rms_original, "rms_reduced": c.rms_reduced,
+                             "rms_difference": c.rms_difference} for c in comps]
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2))
+    return EXIT_OK
+
+
 def cmd_check(args) -> int:
     from . import api
 
@@ -253,6 +321,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file")
     p.add_argument("-o", "--output")
     p.set_defaults(func=cmd_export)
+    p = sub.add_parser("reduce", help="rewrite the netlist into a smaller equivalent one")
+    p.add_argument("file")
+    p.add_argument("-o", "--output", help="reduced netlist (default: stdout)")
+    p.add_argument("--explain", action="store_true",
+                   help="print every step and the formula of each lumped parameter")
+    p.add_argument("--latex", action="store_true", help="with --explain: formulas in LaTeX")
+    p.add_argument("--keep", nargs="+", metavar="NAME", help="elements left as they are")
+    p.add_argument("--inertia-share", type=_share, default=0.01, metavar="S",
+                   help="drop inertias below this share of the dominant reflected one "
+                        "(default 0.01)")
+    p.add_argument("--check", action="store_true",
+                   help="simulate both netlists and print force and phase-voltage NRMSE")
+    p.add_argument("--json", metavar="FILE", help="write lumped values (and the check) as JSON")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a .param")
+    p.add_argument("--jit", action="store_true", help="compile the check's simulations")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.set_defaults(func=cmd_reduce)
     p = sub.add_parser("check", help="parse, elaborate, check structure and compile")
     p.add_argument("file")
     p.add_argument("-q", "--quiet", action="store_true")

@@ -294,6 +294,9 @@ class Transient:
         if w.kind == "diode":
             s[k] = 1 - s[k]
             return
+        if w.driven:    # imposed relative velocity reversed: slip the other way
+            s[k], sig[k] = 0.0, -sig[k] if sig[k] != 0 else 1.0
+            return
         sv = self.st.switch_values(x, t, u)
         v, i = sv[k, 0], sv[k, 1]
         tv, _ = self.st.guard_tol(x)
@@ -337,6 +340,8 @@ class Transient:
             for k in inv:
                 if self.sys.switches[k].kind == "diode":
                     choices.append(((1.0, 0.0), (0.0, 0.0)))
+                elif self.sys.switches[k].driven:
+                    choices.append(((0.0, 1.0), (0.0, -1.0)))
                 else:
                     choices.append(((1.0, 0.0), (0.0, 1.0), (0.0, -1.0)))
             for combo in product(*choices):
@@ -361,9 +366,11 @@ class Transient:
     def initial_state(self) -> np.ndarray:
         st = self.st
         x = np.zeros(st.n) if self.x0 is None else self.x0.copy()
-        # Initial modes: diodes off, friction stuck (the consistent choice at rest).
+        # Initial modes: diodes off, friction stuck (the consistent choice at rest); friction
+        # driven by sources slips (the mode selection corrects its direction).
         for k, w in enumerate(self.sys.switches):
-            self.s[k] = 0.0 if w.kind == "diode" else 1.0
+            self.s[k] = 0.0 if w.kind == "diode" or w.driven else 1.0
+            self.sig[k] = 1.0 if w.driven else 0.0
         u = st.src(self.opts.tstart)
         # The pencil check comes first: a singular system would otherwise surface as an
         # operating point that "does not converge".
@@ -699,7 +706,24 @@ def _op_homotopy(st: Stepper, t, u, s, sig):
 
 
 def check_regular(st: Stepper, x: np.ndarray, t: float, s, sig) -> None:
-    """Raise StructuralError if the DAE's matrix pencil is singular (no unique solution)."""
+    """Raise StructuralError if the DAE's matrix pencil is singular (no unique solution) in
+    the given mode and also in the mode that constrains nothing (diodes blocking, friction
+    slipping): a structural singularity is singular in every mode, while a single mode may be
+    singular legitimately (friction stuck on a node whose velocity a source imposes)."""
+    names = _singular_unknowns(st, x, t, s, sig)
+    if names is None:
+        return
+    free = np.zeros(len(s))
+    if len(s) and _singular_unknowns(st, x, t, free, free) is None:
+        return
+    raise StructuralError(
+        "singular system: the unknowns " + ", ".join(names) + " are not determined",
+        None, "look for a node only connected through sources or switches, or a "
+              "transformer side with no reference")
+
+
+def _singular_unknowns(st: Stepper, x: np.ndarray, t: float, s, sig) -> list[str] | None:
+    """The unknowns spanning the pencil's null space, or None if it is regular."""
     u = st.src(t)
     st.f[:] = 0
     st.J[:] = 0
@@ -713,8 +737,5 @@ def check_regular(st: Stepper, x: np.ndarray, t: float, s, sig) -> None:
     if sv[1].size and sv[1][-1] < 1e-13 * smax:
         null = sv[2][-1]
         idx = np.argsort(-np.abs(null))[:4]
-        names = [st.sys.names[i] for i in idx if abs(null[i]) > 1e-3]
-        raise StructuralError(
-            "singular system: the unknowns " + ", ".join(names) + " are not determined",
-            None, "look for a node only connected through sources or switches, or a "
-                  "transformer side with no reference")
+        return [st.sys.names[i] for i in idx if abs(null[i]) > 1e-3]
+    return None
