@@ -12,10 +12,16 @@ EX = Path(__file__).resolve().parents[1] / "examples"
 DECKS = sorted(EX.glob("*.cir"))
 
 
+# Harvester decks simulate seconds of a 445 Hz generator: compiled (numba, cached for the
+# session), they take about a second each instead of a minute.
+LONG = ("harvester", "variant")
+
+
 @pytest.mark.parametrize("deck", DECKS, ids=[d.name for d in DECKS])
 def test_example_runs(deck, tmp_path, capsys):
     out = tmp_path / "out.csv"
-    assert main(["run", str(deck), "-o", str(out)]) == 0
+    jit = ["--jit"] if deck.name.startswith(LONG) else []
+    assert main(["run", *jit, str(deck), "-o", str(out)]) == 0
     header = out.read_text().splitlines()[0]
     assert header.startswith("time [s]")
     assert "balance error" in capsys.readouterr().out

@@ -106,7 +106,9 @@ def test_mutated_valid_decks(text):
 
 
 def test_seed_decks_are_valid():
-    for text in SEED_DECKS:
+    paths = sorted(glob.glob(os.path.join(HERE, "..", "examples", "*.cir")))
+    names = paths + ["<seed>"] * (len(SEED_DECKS) - len(paths))
+    for text, name in zip(SEED_DECKS, names):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            loads(text, "<seed>")
+            loads(text, name)     # examples may include files beside them

@@ -86,6 +86,9 @@ class Component:
     analog: str = ""
     doc: str = ""
     stamp: Callable | None = field(default=None, compare=False, repr=False)
+    # named internal signals the stamp declares with ``b.output`` (probed as ``name(el)``),
+    # with their units
+    outputs: tuple[tuple[str, str], ...] = ()
 
     def param(self, name: str) -> Param | None:
         lname = name.lower()

@@ -63,5 +63,7 @@ PMSG = (
                Param("theta0", "rad", 0.0, doc="electrical angle at theta_m = 0")),
               keyword="pmsg", analog="three EMF sources Ke*w*sin(theta_e - phi) with Ri, Li; "
               "shaft load torque Kt*sum(i*sin)",
-              doc=__doc__, stamp=_pmsg),
+              doc=__doc__, stamp=_pmsg,
+              outputs=(("ea", "V"), ("eb", "V"), ("ec", "V"), ("ia", "A"), ("ib", "A"),
+                       ("ic", "A"), ("theta", "rad"), ("te", "N*m"))),
 )

@@ -2,11 +2,12 @@
 from __future__ import annotations
 
 from .base import Component
+from .ehc import EHC
 from .mechanical import MECHANICAL
 from .pmsg import PMSG
 from .primitives import PRIMITIVES
 
-COMPONENTS: dict[str, Component] = {c.key: c for c in (*PRIMITIVES, *MECHANICAL, *PMSG)}
+COMPONENTS: dict[str, Component] = {c.key: c for c in (*PRIMITIVES, *MECHANICAL, *PMSG, *EHC)}
 _BY_KEYWORD = {c.keyword.lower(): c for c in COMPONENTS.values() if c.keyword}
 _BY_LETTER: dict[str, Component] = {}
 for _c in PRIMITIVES:

@@ -1112,6 +1112,12 @@ class Elaborator:
         if isinstance(it, KV):
             raise InputError(f"unexpected '{item_text(it)}'", it.loc)
         f = it.name.low
+        if f not in PROBE_FUNCS and len(it.args) == 1 and isinstance(it.args[0], Word):
+            el = self.el_lower.get(it.args[0].low)
+            comp = _registry().get(el.kind) if el is not None and el.kind in \
+                _registry().COMPONENTS else None
+            if comp is not None and f in dict(comp.outputs):
+                return f"{f}({el.name.lower()})"     # a component's named output
         if f not in PROBE_FUNCS:
             raise InputError(f"unknown probe '{it.name.text}(...)'", it.loc,
                              _hint_close(f, list(PROBE_FUNCS),
@@ -1148,6 +1154,9 @@ class Elaborator:
         el = self.circuit.elements.get(arg)
         if el is None or not el.nodes:
             return None
+        named = dict(_registry().get(el.kind).outputs) if f not in PROBE_FUNCS else {}
+        if f in named:
+            return unit(named[f])
         n = next((x for x in el.nodes if x != GROUND), None)
         d = DOMAINS[self.circuit.node_domains.get(n, "electrical")] if n else DOMAINS["electrical"]
         return unit(d.through_unit)

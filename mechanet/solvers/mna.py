@@ -31,6 +31,12 @@ from ..netlist.circuit import GROUND, Circuit, Element, Waveform
 T = sp.Symbol("t", real=True)
 GMIN = 1e-12        # S; conductance across exponential junctions (SPICE's GMIN)
 GOFF = 1e-12        # through/across; leakage of a blocking switch, keeps floating cuts regular
+# Stuck friction creeps: v = CREEP*f (CREEP in (m/s)/N or (rad/s)/(N*m)).  Two frictions stuck
+# on one rigid gear train would otherwise be redundant constraints (their split of the load is
+# indeterminate and the system singular); the creep, far below any tolerance, determines it.
+# Its time constant with an inertia J, J*CREEP, must stay far below the mode-selection trial
+# step (1e-10 of the run): 1e-13 gives 1e-13 s per kg (or kg*m^2).
+CREEP = 1e-13
 
 
 class dlimexp(sp.Function):
@@ -224,6 +230,8 @@ class Builder:
         s, sig = sp.Symbol(f"s{k}"), sp.Symbol(f"sig{k}")
         vf, ron, fc = sp.sympify(vf), sp.sympify(ron), sp.sympify(fc)
         fs = fc if fs is None else sp.sympify(fs)
+        if kind == "friction" and ron == 0:
+            ron = sp.Float(CREEP)
         row = self.eq(s * (v - vf - ron * i) + (1 - s) * (i - sig * fc - GOFF * (v - vf)))
         v = sp.sympify(v)
         # A friction between nodes whose velocities are all imposed by sources cannot stick

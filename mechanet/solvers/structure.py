@@ -22,6 +22,10 @@ FLOW_SOURCES = {"vsource", "velocity", "speed", "position", "angle"}
 EFFORT_SOURCES = {"isource", "force", "torque", "bisource", "vccs", "cccs"}
 INDUCTIVE = {"inductor", "spring"}
 DERIVATIVE_SOURCES = {"position", "angle"}
+# elements whose first two pins are an ideal voltage output (the node voltage is defined even
+# when nothing else is connected: a control signal read by expressions)
+VOLTAGE_OUTPUTS = {"vsource": (0, 1), "bvsource": (0, 1), "vcvs": (0, 1), "ccvs": (0, 1),
+                   "hall": (1, 2)}
 
 # Port pairs that carry a branch (terminals galvanically joined through the element).
 _PAIRS: dict[str, tuple[tuple[int, int], ...]] = {
@@ -65,6 +69,8 @@ def check(circuit: Circuit) -> None:
         el, k = terms[0]
         if el.kind in ("mass", "inertia") or g.degree(node) > 1:
             continue
+        if k in VOLTAGE_OUTPUTS.get(el.kind, ()):
+            continue     # an ideal voltage output defines the node: a signal read elsewhere
         raise StructuralError(
             f"node '{node}' is floating: it is connected only to pin {k + 1} of {el.name}",
             el.loc, "connect the node to the rest of the circuit or remove the element")

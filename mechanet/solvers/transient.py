@@ -344,6 +344,8 @@ class Transient:
                     choices.append(((0.0, 1.0), (0.0, -1.0)))
                 else:
                     choices.append(((1.0, 0.0), (0.0, 1.0), (0.0, -1.0)))
+            fallback = None
+            diodes_only = all(self.sys.switches[k].kind == "diode" for k in inv)
             for combo in product(*choices):
                 s2, sig2 = self.s.copy(), self.sig.copy()
                 for k, (a, b) in zip(inv, combo):
@@ -351,6 +353,17 @@ class Transient:
                 x1, ok, viol = self._trial(x, t, s2, sig2, h)
                 if ok and not viol:
                     return self._commit(s2, sig2, x1, t, 2 * h)
+                if ok and fallback is None and diodes_only and not self._bad(
+                        x1, t + 2 * h, self._src(t + 2 * h), s2, sig2):
+                    fallback = (s2, sig2, x1)
+            if fallback is not None:
+                # No mode passes the derivative test but one satisfies every algebraic
+                # condition: a sliding configuration of diodes (a phase current held at zero
+                # by a floating neutral, each diode of the phase wanting to switch back).  Take
+                # it; the next event moves on from there.  (Friction is never relaxed so:
+                # fs < fc under a push between them must stop the run.)
+                self.stats_sliding = getattr(self, "stats_sliding", 0) + 1
+                return self._commit(*fallback, t, 2 * h)
         names = ", ".join(self.sys.switches[k].name for k in inv)
         raise SimulationError(f"no consistent mode for switched elements {names}", t)
 
@@ -729,6 +742,12 @@ def _singular_unknowns(st: Stepper, x: np.ndarray, t: float, s, sig) -> list[str
     st.J[:] = 0
     st.k.rhs(x, t, u, st.p, s, sig, st.f)
     st.k.jac(x, t, u, st.p, s, sig, st.J)
+    bad = ~(np.isfinite(st.f) & np.all(np.isfinite(st.J), axis=1))
+    if bad.any():
+        raise SimulationError("the equations are not finite at the initial state (rows of "
+                              + ", ".join(st.sys.names[i] for i in np.flatnonzero(bad)[:4])
+                              + "): a division by zero or a log of a non-positive value "
+                              "at zero initial values?", t)
     rng = np.random.default_rng(0)
     a = 10 ** rng.uniform(-2, 6)
     A = a * st.M - st.J
