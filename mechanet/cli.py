@@ -1,4 +1,5 @@
-"""Command line: ``mechanet run|equations|analog|export-spice|reduce|check FILE``.
+"""Command line: ``mechanet run|equations|analog|export-spice|reduce|check FILE``,
+``mechanet derive mppt``.
 
 Exit codes: 0 ok, 1 simulation failure (no convergence, Zeno), 2 bad input (syntax, semantics,
 structure), 3 internal error (a bug: one line asking for a report; traceback with --debug).
@@ -282,6 +283,15 @@ def cmd_check(args) -> int:
     api.load(args.file)
     if not args.quiet:
         print(f"{args.file}: ok")
+    return EXIT_OK
+
+
+def cmd_derive(args) -> int:
+    """mechanet derive mppt [--latex]: the paper's speed-driven MPPT derivation (eqs. 11-17)
+    with sympy, where its two-diode assumption fails, and the exact ideal-bridge optimum."""
+    from .design.mppt import main_mppt
+
+    sys.stdout.write(main_mppt(latex=args.latex))
     return EXIT_OK
 
 
