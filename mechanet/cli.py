@@ -277,6 +277,28 @@ def cmd_reduce(args) -> int:
     return EXIT_OK
 
 
+def cmd_sweep(args) -> int:
+    """mechanet sweep FILE --param NAME=start:stop:step|v1,v2,... [--param ...] [--jobs N]
+    [--scheduler ADDRESS] [-o results.csv] [--jit] [-q]: the netlist's .tran and .meas at every
+    point of the grid, one CSV row per point as it finishes; a rerun skips the points already
+    in the CSV.  Exit 1 when a point failed (recorded, the sweep goes on), 2 for bad input."""
+    from .sweeps import Grid, run_sweep
+
+    grid = Grid.parse(args.param or [])
+    s = run_sweep(args.file, grid, args.output, jobs=args.jobs, scheduler=args.scheduler,
+                  jit=True if args.jit else None, progress=not args.quiet,
+                  log=None if args.quiet else print)
+    if not args.quiet:
+        print(f"sweep: {s.computed} point(s) computed in {s.seconds:.3g} s; {s.failed} of "
+              f"{s.total} failed; wrote {s.path}")
+    if s.internal_errors:
+        sys.stderr.write(f"internal error: {s.internal_errors} point(s) hit a bug in mechanet "
+                         f"(their message column in {s.path} says where) -- please report it "
+                         "with the netlist\n")
+        return EXIT_INTERNAL
+    return EXIT_SIM if s.failed else EXIT_OK
+
+
 def cmd_check(args) -> int:
     from . import api
 
@@ -348,6 +370,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jit", action="store_true", help="compile the check's simulations")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_reduce)
+    p = sub.add_parser("sweep", help="run the netlist over a parameter grid, one CSV row "
+                                     "per point (restartable, parallel)")
+    p.add_argument("file")
+    p.add_argument("--param", action="append", required=True, metavar="NAME=SPEC",
+                   help="a top-level .param (rval) or element parameter (R1.r) and its "
+                        "values: start:stop:step (end included) or v1,v2,...; repeat for a "
+                        "Cartesian grid (the last --param varies fastest)")
+    p.add_argument("-o", "--output", help="results CSV (default FILE.sweep.csv); points "
+                                          "already in it are skipped")
+    p.add_argument("--jobs", type=_positive(int, 1), metavar="N",
+                   help="local worker processes (default: the number of CPUs; 1 runs in "
+                        "this process)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the points on an existing Dask cluster (tcp://host:port; needs "
+                        "mechanet[dask])")
+    p.add_argument("--jit", action="store_true",
+                   help="compile kernels and the integrator with numba (cached on disk)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("check", help="parse, elaborate, check structure and compile")
     p.add_argument("file")
     p.add_argument("-q", "--quiet", action="store_true")

@@ -1219,6 +1219,30 @@ class Elaborator:
         if not items or not isinstance(items[0], Word) or items[0].low != "tran":
             raise InputError(".meas needs the analysis: .meas tran NAME ...",
                              items[0].loc if items else c.loc, "write .meas tran NAME AVG v(x)")
+        if len(items) >= 3 and isinstance(items[1], Word) and isinstance(items[2], KV) \
+                and isinstance(items[2].key, Word) and items[2].key.low == "param":
+            # ngspice's .meas tran NAME PARAM='expr': earlier measures, .param values, energy
+            from ..reports.measure import param_expression
+
+            name, kv = items[1], items[2]
+            if any(m.name.lower() == name.low for m in self.circuit.measures):
+                raise InputError(f"measurement '{name.text}' is defined twice", name.loc)
+            if len(items) > 3:
+                raise InputError(f"unexpected '{item_text(items[3])}' after PARAM=",
+                                 items[3].loc, "write .meas tran NAME PARAM='pdc/pin'")
+            val = kv.value
+            if isinstance(val, Word) and val.kind == "string":
+                raise InputError("PARAM takes an expression in single quotes or braces",
+                                 val.loc, "write PARAM='pdc/pin'")
+            text = val.text if isinstance(val, Word) else item_text(val)
+            loc = Loc(val.loc.file, val.loc.line, val.loc.col + 1) \
+                if isinstance(val, Word) and val.kind == "expr" else val.loc
+            expr = param_expression(
+                name.text, text, loc, {m.name.lower(): m.name for m in self.circuit.measures},
+                {k: q.value for k, q in self.top_env.items()},
+                {k.lower(): k for k in self.circuit.elements})
+            self.circuit.measures.append(Measure(name.text, "param", expr=expr, loc=c.loc))
+            return
         if len(items) < 3 or not isinstance(items[1], Word) or not isinstance(items[2], Word):
             raise InputError(".meas tran needs a name and a function", c.loc,
                              "write .meas tran NAME AVG|RMS|MIN|MAX|PP|INTEG|FIND|WHEN ...")

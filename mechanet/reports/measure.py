@@ -12,6 +12,20 @@ function works on the piecewise-linear signal through the samples:
   A rising crossing is a segment going from below to at-or-above; a falling one from above to
   at-or-below; CROSS counts both.  Without RISE/FALL/CROSS the first crossing of either kind.
 * FIND expr WHEN ...: the value of ``expr`` at that time.
+* PARAM='expr' (ngspice's ``.meas tran NAME PARAM='expr'``): a scalar expression of the results
+  of *earlier* measures, of top-level ``.param`` values and of the energy report of the run
+  (below), e.g. ``.meas tran eta PARAM='pdc/pin'``.  The elaborator substitutes the ``.param``
+  values (so a sweep that re-elaborates sees the point's values); measure names are
+  case-insensitive.  A PARAM measure that uses a failed measure, divides by zero or leaves a
+  function's domain fails in turn (nan, with the reason).
+
+  Energy names (joules, from :class:`~mechanet.solvers.result.EnergyReport`; a periodic run
+  covers only the kept periods): ``energy.supplied``, ``energy.dissipated``, ``energy.stored``
+  (change of stored energy), ``energy.impact`` (switching impacts), ``energy.residual``
+  (supplied - dissipated - stored - impact), ``energy.balance_error`` (relative, 1), and per
+  element ``energy.supply.<element>``, ``energy.loss.<element>``, ``energy.store.<element>``
+  (the sum of that element's terms of that kind; 0 when it has none), e.g.
+  ``.meas tran eta_load PARAM='energy.loss.RL/energy.supplied'``.
 
 A probe is a signal name as the user wrote it (``v(out)``, ``vel(nut)``, ``F(Xk)``), resolved
 with :meth:`Result.resolve`; sums and differences of probes with optional numeric factors are
@@ -29,6 +43,7 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
@@ -36,7 +51,7 @@ from ..errors import InputError, Loc
 from ..netlist.circuit import Measure
 from ..solvers.result import Result
 
-FUNCS = ("avg", "rms", "min", "max", "pp", "integ", "find", "when")
+FUNCS = ("avg", "rms", "min", "max", "pp", "integ", "find", "when", "param")
 
 
 @dataclass
@@ -286,12 +301,21 @@ def evaluate_one(meas: Measure, result: Result) -> MeasureDetail:
     if func == "when":
         when, why = _when_time(meas, result)
         return MeasureDetail(func, when, failed=why)
+    if func == "param":
+        return evaluate_param(meas, {}, result)
     if meas.expr is None:
         raise InputError(f"measure '{meas.name}': {func.upper()} needs a signal", meas.loc)
     y = _signal(result, meas.expr, meas)
     if func == "find":
         if meas.at is not None:
             at = float(meas.at)
+            # The run may end a rounding error short of tstop (3m stepped as 3m - 1e-18):
+            # AT within 1e-9 of the span of an end is that end.
+            slack = 1e-9 * max(float(t[-1] - t[0]), abs(float(t[-1])), 1e-300)
+            if t[0] - slack <= at < t[0]:
+                at = float(t[0])
+            elif t[-1] < at <= t[-1] + slack:
+                at = float(t[-1])
             if at < t[0] or at > t[-1]:
                 raise InputError(f"measure '{meas.name}': AT={at:g} s is outside the run "
                                  f"({t[0]:g}..{t[-1]:g} s)", meas.loc)
@@ -323,14 +347,370 @@ def evaluate_one(meas: Measure, result: Result) -> MeasureDetail:
                          meas.to if meas.to is not None else 0.0)
 
 
-def evaluate(measures: list[Measure], result: Result) -> MeasureValues:
-    """Evaluate ``.meas tran`` requests; ``{name: value}`` in request order (nan = failed)."""
+def evaluate(measures: list[Measure], result: Result,
+             params: Mapping[str, float] | None = None) -> MeasureValues:
+    """Evaluate ``.meas tran`` requests; ``{name: value}`` in request order (nan = failed).
+
+    PARAM measures see the values of the measures before them; ``params`` resolves names that
+    the elaborator did not substitute (a :class:`Measure` built by hand)."""
     out = MeasureValues()
     for meas in measures:
-        d = evaluate_one(meas, result)
+        if meas.func.lower() == "param":
+            d = evaluate_param(meas, out, result, params)
+        else:
+            d = evaluate_one(meas, result)
         out[meas.name] = d.value
         out.details[meas.name] = d
     return out
+
+
+# ----------------------------------------------------------------------------- PARAM measures
+
+ENERGY_TOTALS = ("supplied", "dissipated", "stored", "impact", "residual", "balance_error")
+ENERGY_KINDS = ("supply", "loss", "store")
+# A dotted name (``energy.loss.Xh.Xb_s``): the expression grammar has no dots in names, so such
+# names are swapped for placeholders before parsing.
+_DOTTED = re.compile(r"(?<![\w.])[A-Za-z_]\w*(?:\.[A-Za-z0-9_#$]+)+")
+
+
+def _mask_dotted(text: str) -> tuple[str, dict[str, str]]:
+    """``text`` with every dotted name replaced by a placeholder identifier of the same length
+    when possible (so that error columns stay right), and the placeholder -> name map."""
+    names: dict[str, str] = {}
+
+    def sub(m: re.Match) -> str:
+        word = m.group(0)
+        ph = f"_{len(names)}_"
+        ph = ph + "_" * max(0, len(word) - len(ph))
+        names[ph.lower()] = word
+        return ph
+    return _DOTTED.sub(sub, text), names
+
+
+def _energy_name(dotted: str, elements: Mapping[str, str] | None, meas_name: str,
+                 loc: Loc | None) -> str:
+    """Canonical spelling of an energy name, checked (``elements``: lower -> spelling)."""
+    parts = dotted.split(".")
+    what = ("energy.supplied, energy.dissipated, energy.stored, energy.impact, "
+            "energy.residual, energy.balance_error, energy.supply.<element>, "
+            "energy.loss.<element>, energy.store.<element>")
+    if parts[0].lower() != "energy":
+        raise InputError(f"measure '{meas_name}': unknown name '{dotted}' in PARAM", loc,
+                         "PARAM expressions combine earlier measures, .param values and "
+                         "energy names: " + what)
+    if len(parts) == 2 and parts[1].lower() in ENERGY_TOTALS:
+        return f"energy.{parts[1].lower()}"
+    if len(parts) >= 3 and parts[1].lower() in ENERGY_KINDS:
+        el = ".".join(parts[2:])
+        if elements is not None:
+            if el.lower() not in elements:
+                raise InputError(f"measure '{meas_name}': '{dotted}' names no element of the "
+                                 f"circuit ('{el}')", loc)
+            el = elements[el.lower()]
+        return f"energy.{parts[1].lower()}.{el}"
+    raise InputError(f"measure '{meas_name}': unknown energy name '{dotted}'", loc,
+                     "one of " + what)
+
+
+def param_expression(meas_name: str, text: str, loc: Loc | None,
+                     measures: Mapping[str, str], params: Mapping[str, float],
+                     elements: Mapping[str, str] | None = None) -> str:
+    """Check the expression of ``.meas tran NAME PARAM='text'`` and return its canonical text:
+    ``.param`` names replaced by their values (``repr``), names of earlier measures in lower
+    case, energy names spelled canonically.
+
+    ``measures``/``elements``: lower-case name -> spelling of the measures defined before this
+    one and of the circuit's elements; ``params``: lower-case ``.param`` name -> SI value.
+    A measure name hides a ``.param`` of the same name (ngspice stores measure results as
+    parameters).  Probes (``v(out)``) are not allowed: measure them with AVG/FIND... first."""
+    from ..netlist import expr as ex
+
+    masked, dotted = _mask_dotted(text)
+    tree = ex.parse_expr(masked, loc or Loc("<measure>", 1, 1), behavioural=True).tree
+
+    def at(pos: int) -> Loc | None:
+        return Loc(loc.file, loc.line, loc.col + pos) if loc else None
+
+    def out(n) -> str:
+        if isinstance(n, ex.Num):
+            return repr(n.value) if n.value >= 0 else f"({n.value!r})"
+        if isinstance(n, ex.Name):
+            low = n.name.lower()
+            if low in dotted:
+                return _energy_name(dotted[low], elements, meas_name, at(n.pos))
+            if low == meas_name.lower():
+                raise InputError(f"measure '{meas_name}': PARAM refers to itself", at(n.pos))
+            if low in measures:
+                return low
+            if low in params:
+                v = float(params[low])
+                return repr(v) if v >= 0 else f"({v!r})"
+            if low in ex.CONSTANTS:
+                return low
+            known = list(measures) + list(params)
+            close = [k for k in known if k.startswith(low[:3])][:3] if len(low) >= 3 else []
+            raise InputError(
+                f"measure '{meas_name}': unknown name '{n.name}' in PARAM='{text}'", at(n.pos),
+                (f"did you mean {', '.join(close)}? " if close else "")
+                + "PARAM expressions use measures defined above it, .param values, pi, e and "
+                "energy names (energy.supplied, energy.loss.<element>...)")
+        if isinstance(n, ex.Probe):
+            raise InputError(
+                f"measure '{meas_name}': PARAM expressions take no signals "
+                f"('{n.func}({','.join(n.args)})')", at(n.pos),
+                f"measure the signal first (.meas tran x AVG {n.func}({','.join(n.args)})) "
+                "and use its name")
+        if isinstance(n, ex.Unary):
+            return f"(-{out(n.x)})" if n.op == "-" else out(n.x)
+        if isinstance(n, ex.Bin):
+            return f"({out(n.a)} {n.op} {out(n.b)})"
+        return f"{n.func}({', '.join(out(a) for a in n.args)})"
+
+    return out(tree)
+
+
+def _energy_value(name: str, result: Result) -> float:
+    e = result.energy
+    if e is None:
+        raise ValueError("the run has no energy report")
+    parts = name.split(".")
+    if len(parts) == 2:
+        if parts[1] == "balance_error":
+            return float(e.relative_error)
+        return float(getattr(e, parts[1]))
+    kind, el = parts[1], ".".join(parts[2:]).lower()
+    return float(sum(t.joules for t in e.terms if t.kind == kind and t.element.lower() == el))
+
+
+class _ParamFailure(Exception):
+    pass
+
+
+def evaluate_param(meas: Measure, values: Mapping[str, float], result: Result,
+                   params: Mapping[str, float] | None = None) -> MeasureDetail:
+    """A PARAM measure: its expression (``meas.expr``, see :func:`param_expression`) on the
+    values of the measures evaluated before it."""
+    from ..netlist import expr as ex
+
+    text = meas.expr or ""
+    masked, dotted = _mask_dotted(text)
+    loc = meas.loc or Loc("<measure>", 1, 1)
+    try:
+        tree = ex.parse_expr(masked, loc, behavioural=True).tree
+    except InputError as e:
+        raise InputError(f"measure '{meas.name}': cannot read PARAM='{text}': {e.message}",
+                         meas.loc, e.hint) from None
+    known = {k.lower(): float(v) for k, v in values.items()}
+    extra = {k.lower(): float(v) for k, v in (params or {}).items()}
+
+    def ev(n) -> float:
+        if isinstance(n, ex.Num):
+            return float(n.value)
+        if isinstance(n, ex.Name):
+            low = n.name.lower()
+            if low in dotted:
+                name = _energy_name(dotted[low], None, meas.name, meas.loc).lower()
+                try:
+                    return _energy_value(name, result)
+                except ValueError as err:
+                    raise _ParamFailure(f"{dotted[low]}: {err}") from None
+            if low in known:
+                v = known[low]
+                if not math.isfinite(v):
+                    raise _ParamFailure(f"uses the failed measure '{n.name}'")
+                return v
+            if low in extra:
+                return extra[low]
+            if low in ex.CONSTANTS:
+                return float(ex.CONSTANTS[low])
+            raise InputError(f"measure '{meas.name}': unknown name '{n.name}' in PARAM "
+                             f"(measures are known only after their definition)", meas.loc)
+        if isinstance(n, ex.Probe):
+            raise InputError(f"measure '{meas.name}': PARAM expressions take no signals",
+                             meas.loc)
+        if isinstance(n, ex.Unary):
+            return -ev(n.x) if n.op == "-" else ev(n.x)
+        try:
+            if isinstance(n, ex.Bin):
+                a, b = ev(n.a), ev(n.b)
+                if n.op == "+":
+                    return a + b
+                if n.op == "-":
+                    return a - b
+                if n.op == "*":
+                    return a * b
+                if n.op == "/":
+                    if b == 0:
+                        raise _ParamFailure(f"division by zero in '{text}'")
+                    return a / b
+                return math.pow(a, b)
+            return float(ex.FUNCS[n.func][1](*(ev(a) for a in n.args)))
+        except (ValueError, OverflowError, ZeroDivisionError):
+            raise _ParamFailure(f"'{text}' is undefined or out of range for these "
+                                "values") from None
+
+    try:
+        v = ev(tree)
+    except _ParamFailure as f:
+        return MeasureDetail("param", math.nan, failed=str(f))
+    if not math.isfinite(v):
+        return MeasureDetail("param", math.nan, failed=f"'{text}' is not finite ({v!r})")
+    return MeasureDetail("param", v)
+
+
+# ----------------------------------------------------------------------------- units
+
+def _dim_of_unit(text: str | None):
+    from ..units import parse_unit
+
+    if text is None:
+        return None
+    if text in ("", "1"):
+        return (0, 0, 0, 0, 0)
+    u = parse_unit(text)
+    return u.dim if u is not None and u.scale == 1.0 else None
+
+
+_UNIT_NAMES = ("W", "J", "V", "A", "N", "ohm", "S", "F", "H", "C", "Wb", "m/s", "m", "rad/s",
+               "s", "kg", "kg*m^2", "N*s", "m/s^2")
+
+
+def _unit_text(dim, hints: list[str]) -> str | None:
+    """A readable unit for a dimension: one of the probes' own units when it matches, else a
+    named SI unit, else base units."""
+    if dim is None:
+        return None
+    if dim == (0, 0, 0, 0, 0):
+        return "1"
+    for h in hints + list(_UNIT_NAMES):
+        if _dim_of_unit(h) == dim:
+            return h
+    return None
+
+
+def measure_units(measures: list[Measure], unit_of) -> dict[str, str | None]:
+    """The unit of each measure's value (None when unknown), by name in request order.
+
+    ``unit_of(probe)`` returns the unit text of a signal (``"V"``, ``"rad/s"``) or None.  AVG,
+    RMS, MIN, MAX, PP and FIND keep the unit of what they measure, INTEG multiplies it by s,
+    WHEN is in s; an expression of probes gets the dimension of its products and quotients
+    (``v(p)*i(RL)`` is W); PARAM combines the units of the measures and energies it uses
+    (``pdc/pin`` is 1); dimensionless is ``"1"``.  A number in an expression (a literal or a
+    substituted ``.param``, whose unit is not known) makes the unit unknown, except as the
+    factor of a term in a sum of probes (``v(a)-2*v(b)``); so does a dimension that is neither
+    one of the probes' units nor a common SI unit (W, J, V, A, N, ...)."""
+    from ..netlist import expr as ex
+
+    units: dict[str, str | None] = {}
+    units_low: dict[str, str | None] = {}
+    dims: dict[str, tuple | None] = {}
+    J = (1, 2, -2, 0, 0)
+
+    def combine(tree, leaf) -> tuple | None:
+        def d(n):
+            if isinstance(n, ex.Num):
+                return None     # a literal or a substituted .param: its unit is unknown
+            if isinstance(n, (ex.Name, ex.Probe)):
+                return leaf(n)
+            if isinstance(n, ex.Unary):
+                return d(n.x)
+            if isinstance(n, ex.Bin):
+                if n.op in ("^", "**"):
+                    a = d(n.a)
+                    if a is not None and isinstance(n.b, ex.Num) \
+                            and float(n.b.value).is_integer():
+                        return tuple(int(x * n.b.value) for x in a)
+                    return None
+                a, b = d(n.a), d(n.b)
+                if a is None or b is None:
+                    return None
+                if n.op in "+-":
+                    return a if a == b else None
+                if n.op == "*":
+                    return tuple(x + y for x, y in zip(a, b))
+                return tuple(x - y for x, y in zip(a, b))
+            args = [d(a) for a in n.args]
+            if any(a is None for a in args):
+                return None
+            if n.func in ("abs", "floor", "ceil", "min", "max"):
+                return args[0] if all(a == args[0] for a in args) else None
+            if n.func == "sqrt":
+                if all(x % 2 == 0 for x in args[0]):
+                    return tuple(x // 2 for x in args[0])
+                return None
+            return (0, 0, 0, 0, 0) if all(a == (0, 0, 0, 0, 0) for a in args) else None
+        return d(tree)
+
+    def probe_dim(text: str, hints: list[str]):
+        def leaf(n):
+            if isinstance(n, ex.Probe):
+                name = f"{n.func}({n.args[0]})"
+            else:
+                low = n.name.lower()
+                if low in ("time", "t"):
+                    return (0, 0, 1, 0, 0)
+                if low in ex.CONSTANTS:
+                    return (0, 0, 0, 0, 0)
+                name = n.name
+            u = unit_of(name)
+            if u is not None:
+                hints.append(u)
+            return _dim_of_unit(u)
+        terms = _probe_terms(text)
+        if terms is not None:
+            ds = set()
+            for _, name in terms:
+                if not name:
+                    continue
+                inner = name[name.find("(") + 1:-1] if "(" in name else None
+                if inner is not None and inner.strip() == "0":
+                    continue
+                u = unit_of(name)
+                if u is not None:
+                    hints.append(u)
+                ds.add(_dim_of_unit(u))
+            return ds.pop() if len(ds) == 1 else None
+        try:
+            tree = ex.parse_expr(text, Loc("<measure>", 1, 1), behavioural=True).tree
+        except InputError:
+            return None
+        return combine(tree, leaf)
+
+    for m in measures:
+        func = m.func.lower()
+        hints: list[str] = []
+        if func == "when":
+            dim, hints = (0, 0, 1, 0, 0), ["s"]
+        elif func == "param":
+            masked, dotted = _mask_dotted(m.expr or "")
+
+            def leaf(n, dotted=dotted):
+                if isinstance(n, ex.Probe):
+                    return None
+                low = n.name.lower()
+                if low in dotted:
+                    hints.append("J")
+                    if dotted[low].lower().endswith("balance_error"):
+                        return (0, 0, 0, 0, 0)
+                    return J
+                if low in dims:
+                    if units_low.get(low):
+                        hints.append(units_low[low])
+                    return dims[low]
+                return (0, 0, 0, 0, 0)
+            try:
+                tree = ex.parse_expr(masked, Loc("<measure>", 1, 1), behavioural=True).tree
+                dim = combine(tree, leaf)
+            except InputError:
+                dim = None
+        else:
+            dim = probe_dim(m.expr or "", hints) if m.expr else None
+            if func == "integ" and dim is not None:
+                dim = tuple(x + (1 if k == 2 else 0) for k, x in enumerate(dim))
+                hints = [h for h in hints if _dim_of_unit(h) == dim]
+        dims[m.name.lower()] = dim
+        units[m.name] = units_low[m.name.lower()] = _unit_text(dim, hints)
+    return units
 
 
 # ----------------------------------------------------------------------------- output
