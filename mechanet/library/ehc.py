@@ -75,6 +75,7 @@ def _boost(el, b):
     b.output("d", d, "1")
     b.output("vset", vset, "V")
     b.output("iin", i, "A")
+    b.output("pin", vin * i, "W")
 
 
 def _charger(el, b):
@@ -132,7 +133,7 @@ EHC = (
                Param("tt", "s", 1e-3, 0, lo_open=True, doc="anti-windup tracking time")),
               keyword="boost", analog="averaged boost: L, ideal diode, (1-d)*v_bus",
               doc=__doc__, stamp=_boost,
-              outputs=(("d", "1"), ("vset", "V"), ("iin", "A"))),
+              outputs=(("d", "1"), ("vset", "V"), ("iin", "A"), ("pin", "W"))),
     Component("charger", (Port("bus", E), Port("bat", E), Port("gnd", E, "0")),
               (Param("vbus", "V", 48.0, 0, lo_open=True, doc="bus voltage set point"),
                Param("g", "A/V", 2.0, 0, lo_open=True, doc="bus-voltage controller gain"),

@@ -48,6 +48,7 @@ def _pmsg(el, b):
     b.through(torque)
     b.output("theta", theta, "rad")
     b.output("te", torque, "N*m")
+    b.output("pem", torque * w, "W")     # electromagnetic (converted) power
     b.loss(conv, label="conversion")
 
 
@@ -65,5 +66,5 @@ PMSG = (
               "shaft load torque Kt*sum(i*sin)",
               doc=__doc__, stamp=_pmsg,
               outputs=(("ea", "V"), ("eb", "V"), ("ec", "V"), ("ia", "A"), ("ib", "A"),
-                       ("ic", "A"), ("theta", "rad"), ("te", "N*m"))),
+                       ("ic", "A"), ("theta", "rad"), ("te", "N*m"), ("pem", "W"))),
 )

@@ -156,6 +156,8 @@ class _Writer:
             s = s or ""
             return s if _SIMPLE_PROBE.match(s) else f"par('{s}')"
 
+        if m.func == "param":
+            return f".meas tran {m.name} PARAM='{m.expr}'"
         parts = [".meas tran", m.name, m.func.upper()]
         if m.func == "when":
             parts.append(f"{m.when_lhs}={m.when_rhs}")

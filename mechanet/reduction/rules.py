@@ -570,7 +570,8 @@ class _Reducer:
             else:
                 self.steps.append(f"probe {p} dropped: it names a removed node or element")
         for m in self.c.measures:
-            if all(_refs_ok(e, nodes, names) for e in (m.expr, m.when_lhs, m.when_rhs) if e):
+            if m.func == "param" or all(_refs_ok(e, nodes, names)
+                                        for e in (m.expr, m.when_lhs, m.when_rhs) if e):
                 out.measures.append(m)
             else:
                 self.steps.append(f".meas {m.name} dropped: it names a removed node or element")
