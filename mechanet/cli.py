@@ -393,6 +393,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file")
     p.add_argument("-q", "--quiet", action="store_true")
     p.set_defaults(func=cmd_check)
+    p = sub.add_parser("derive", help="print a design derivation (sympy) with its numbers")
+    p.add_argument("what", choices=["mppt"],
+                   help="mppt: speed-driven MPPT voltage coefficient (paper eqs. 9-17) and "
+                        "the exact ideal-bridge optimum")
+    p.add_argument("--latex", action="store_true", help="formulas and text as LaTeX")
+    p.set_defaults(func=cmd_derive)
     return ap
 
 
