@@ -6,8 +6,9 @@ from .ehc import EHC
 from .mechanical import MECHANICAL
 from .pmsg import PMSG
 from .primitives import PRIMITIVES
+from .pwm import PWM
 
-COMPONENTS: dict[str, Component] = {c.key: c for c in (*PRIMITIVES, *MECHANICAL, *PMSG, *EHC)}
+COMPONENTS: dict[str, Component] = {c.key: c for c in (*PRIMITIVES, *MECHANICAL, *PMSG, *EHC, *PWM)}
 _BY_KEYWORD = {c.keyword.lower(): c for c in COMPONENTS.values() if c.keyword}
 _BY_LETTER: dict[str, Component] = {}
 for _c in PRIMITIVES:
