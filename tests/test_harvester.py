@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 import mechanet.api as mn
-from mechanet.errors import SimulationError
 from mechanet.reduction.check import compare
 from mechanet.reduction.rules import reduce_circuit
 
@@ -182,15 +181,11 @@ def test_full_vs_reduced(case):
     assert force.rms_original > 0 and volt.rms_original > 0
 
 
-@pytest.mark.xfail(raises=SimulationError, strict=False, reason=(
-    "start-up mode selection of harvester_full: the initial mode has both DC-side Coulomb "
-    "frictions (Xmmr_c on g1, Xgs_c on g3, one rigid gear group) stuck, a redundant pair of "
-    "constraints; the trial step's Newton fails on the singular Jacobian depending on the "
-    "1e-10*tstop trial step, and select_mode stops instead of flipping the frictions: "
-    "'no consistent mode for switched elements Xh.Xoc1' at t = 1e-10*tstop"))
 @pytest.mark.parametrize("tstop", [2.0, 3.0])
 def test_full_model_start_does_not_depend_on_tstop(tstop):
-    """The bench run of case 1 must start whatever its stop time (here 2 s and 3 s)."""
+    """The bench run of case 1 must start whatever its stop time (here 2 s and 3 s).  (It once
+    failed at t = 1e-10*tstop for about half of all stop times: both DC-side Coulomb frictions
+    stuck on one gear train are a redundant pair; stuck friction now creeps, decision 004.)"""
     res = run(bench(*CASES["case1"], tstop=tstop))
     assert res.t[-1] == pytest.approx(tstop)
 

@@ -3,6 +3,7 @@ an InputError that points inside the input (1 <= line <= its line count, col >= 
 from __future__ import annotations
 
 import glob
+from pathlib import Path
 import os
 import warnings
 
@@ -48,6 +49,11 @@ def check(text: str) -> None:
             loads(text, "<fuzz>")
         except InputError as e:
             assert e.loc is not None, f"no location: {e!r}\n{text}"
+            if e.loc.file != "<fuzz>":
+                # an error inside an included library netlist (a mutation can change what a
+                # shipped subcircuit receives): it must point into that file
+                assert Path(e.loc.file).exists() and e.loc.line >= 1, f"{e}\n{text}"
+                return
             assert 1 <= e.loc.line <= nlines, f"line out of range: {e}\n{text}"
             assert e.loc.col >= 1, f"col < 1: {e}\n{text}"
 

@@ -225,14 +225,11 @@ def test_variant_parses_reduces_and_reads_back(path):
     assert [a.kind for a in back.analyses] == ["tran"]
 
 
-@pytest.mark.xfail(strict=True, reason="bug in reduction rule 5 (_drop_inertias): an inertia "
-                   "is divided by the square of its speed ratio to the common node instead of "
-                   "multiplied, so across a transducer the dominant inertia can be dropped")
 def test_inertia_share_across_a_gear():
     """in -> 10:1 gear -> out -> spring -> k2 with J2: referred to 'in', J2 is 1e-4 * 10^2 =
     1e-2 kg m^2, ten times J1 = 1e-3: J1's share is 10 %, above the 1 % threshold, so nothing may
-    be dropped (the reduction drops J2 as '0.1 %').  harvester_bench_rig.cir shows the same
-    across the harvester's ball screw: use --inertia-share 0 there."""
+    be dropped.  (Shares were once computed with the ratio squared in the denominator, which
+    dropped J2 as '0.1 %'.)"""
     text = """inertia share across a gear
 Xw  a speed SIN(0 10 1 0 0 -90)
 Xd  a in damper b=1

@@ -480,7 +480,9 @@ class _Reducer:
         refl: dict[int, list[tuple[Item, float]]] = {}
         for it in inert:
             c, r = comp[it.nodes[0]]
-            refl.setdefault(c, []).append((it, self.num(it.value) / (r * r)))
+            # r: speed of the inertia's node per unit speed of the component's start node;
+            # referred to the start node an inertia J appears as J*r^2
+            refl.setdefault(c, []).append((it, self.num(it.value) * r * r))
         for group in refl.values():
             if len(group) < 2:
                 continue

@@ -275,7 +275,10 @@ class Model:
             U = _source_matrix(self.system, self.kernels, T)
         if DX is None:
             DX = np.zeros_like(X)
-        vals = self.kernels.outputs(X, DX, T, U, self.values)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # vectorised Piecewise outputs evaluate every branch (np.where): a branch that
+            # divides by zero where it is not selected must not warn
+            vals = self.kernels.outputs(X, DX, T, U, self.values)
         signals, units = {}, {}
         for (name, (_, unit)), v in zip(self.system.outputs.items(), vals):
             signals[name] = np.asarray(v, dtype=float)

@@ -182,7 +182,7 @@ class Builder:
         return x
 
     def internal_node(self, tag: str) -> str:
-        name = f"{self.el.name}#{tag}"
+        name = f"{self.el.name.lower()}#{tag}"   # node names are lower case
         self._a.across(name, create=True, domain=self._a.domain_of(self.el.nodes[0]))
         return name
 
