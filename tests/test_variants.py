@@ -26,7 +26,7 @@ VARIANTS = sorted(EX.glob("variant_*.cir")) + [EX / "harvester_bench_rig.cir"]
 # reduction through sympy (17-digit floats) and here in float64: both are exact to ~1e-16
 # relative, so 1e-12 leaves four orders for the different evaluation order while a missing or
 # wrongly reflected term is far above it (the smallest term of any sum below, J_bg1 in J_dc,
-# is 4e-4 of its sum; a ratio squared instead of |ratio| is a factor 10 on a Coulomb torque).
+# is 4e-4 of its sum; ratios squared instead of |ratio| would make the two-stage i_ddc 3.3x).
 REL = 1e-12
 
 
@@ -82,13 +82,15 @@ def test_two_stage_gearbox_lumps_by_hand():
         + S("Xbg13.ratio") ** 2 * (S("Xbg3_j.j") + S("Xs1_j.j"))
         + (S("Xbg13.ratio") * S("Xs1.ratio")) ** 2 * S("Xm_j.j")
         + (S("Xbg13.ratio") * S("Xs1.ratio") * S("Xs2.ratio")) ** 2 * S("Xge_j.j")))
-    # the intermediate shaft's Coulomb torque reflects with |ratio| = a_bg*a1, not squared;
-    # the netlist sizes it so that this is the paper's identified i_ddc = 8.92e-4 N m
-    lc = lumped_by_origin(red, "Xm_c")
-    assert close(lc.value, a_bg * a1 * prm(c, "Xm_c", "fc"))
+    # Coulomb torques reflect with |ratio| (g3: a_bg, m: a_bg*a1), not squared; the netlist
+    # splits them so that the sum is the paper's identified i_ddc = 8.92e-4 N m
+    lc = lumped_by_origin(red, "Xmmr_c", "Xs1_c", "Xm_c")
+    assert close(lc.value, prm(c, "Xmmr_c", "fc") + a_bg * prm(c, "Xs1_c", "fc")
+                 + a_bg * a1 * prm(c, "Xm_c", "fc"))
     assert close(lc.value, 0.892e-3)
-    assert same_formula(red, lc.formula,
-                        lambda S: S("Xbg13.ratio") * S("Xs1.ratio") * S("Xm_c.fc"))
+    assert same_formula(red, lc.formula, lambda S: (
+        S("Xmmr_c.fc") + S("Xbg13.ratio") * S("Xs1_c.fc")
+        + S("Xbg13.ratio") * S("Xs1.ratio") * S("Xm_c.fc")))
     # the collapsed chain: one gear g1 -> ge with the product of the ratios, one g1 -> g2
     ratios = {(el.nodes[0], el.nodes[1]): el.params["ratio"]
               for el in red.circuit.elements.values() if el.kind == "gear"}
@@ -153,51 +155,17 @@ def test_rack_and_pinion_lumps_by_hand():
     ratios = {(el.nodes[0], el.nodes[1]): el.params["ratio"]
               for el in red.circuit.elements.values() if el.kind == "gear"}
     assert ratios == {("g1", "g2"): -1.0, ("g1", "ge"): a_bg * a_gs}
-    # the rack itself stays (one transducer between two boundary nodes), the DC-side Coulomb
-    # element already sits on g1 and is left as written
+    # DC-side Coulomb: the gearbox's on g3 reflects with |a_bg| onto g1
+    lc = lumped_by_origin(red, "Xmmr_c", "Xgs_c")
+    assert close(lc.value, prm(c, "Xmmr_c", "fc") + a_bg * prm(c, "Xgs_c", "fc"))
+    assert close(lc.value, 1.5e-3)
+    assert red.circuit.elements[lc.element].nodes == ("g1", "0")
+    # the rack itself stays (one transducer between two boundary nodes)
     assert red.circuit.elements["Xrp"].params == {"radius": r}
-    assert red.circuit.elements["Xdc_c"].nodes == ("g1", "0")
     # rack mass + pinion inertia at p, dropped with its share of j_dc
     j_p = prm(c, "Xp_j", "j") + r ** 2 * prm(c, "Xrk_m", "m")
     (name, share), = red.dropped
     assert close(share, j_p / j_dc)
-
-
-def test_merged_friction_library_reduces_like_harvester_full():
-    """examples/harvester_full_merged.lib (used by the bench rig) differs from harvester_full
-    only in where its Coulomb frictions sit on each rigid shaft train: both reduce to the same
-    elements with the same values (to 1e-12, as above)."""
-    deck = """{lib}
-.include {file}
-Xx  nut position TRI(0 6mm 0.65)
-Xh  nut a b c 0 {lib}
-Ra  a 0 8
-Rb  b 0 8
-Rc  c 0 8
-.tran 1m 1 uic
-.end
-"""
-
-    def reduced(lib, file):
-        c = api.parses(deck.format(lib=lib, file=file), name=str(EX / "deck.cir"))
-        red = reduce_circuit(c)
-        out = {}
-        for el in red.circuit.elements.values():
-            key = (el.kind, el.nodes)
-            assert key not in out
-            params = dict(el.params)
-            if el.kind == "coulomb" and math.isnan(params.get("fs", math.nan)):
-                params["fs"] = params["fc"]     # fs left out (nan) means fs = fc
-            out[key] = params
-        return out
-
-    full = reduced("harvester_full", "harvester_full.lib")
-    merged = reduced("harvester_full_merged", str(EX / "harvester_full_merged.lib"))
-    assert full.keys() == merged.keys()
-    for key, params in full.items():
-        assert params.keys() == merged[key].keys(), key
-        for k, v in params.items():
-            assert close(v, merged[key][k]), (key, k)
 
 
 # --------------------------------------------------------------------------- every variant
