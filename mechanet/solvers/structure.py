@@ -22,7 +22,7 @@ FLOW_SOURCES = {"vsource", "velocity", "speed", "position", "angle"}
 EFFORT_SOURCES = {"isource", "force", "torque", "bisource", "vccs", "cccs"}
 INDUCTIVE = {"inductor", "spring"}
 DERIVATIVE_SOURCES = {"position", "angle"}
-# elements whose first two pins are an ideal voltage output (the node voltage is defined even
+# element kinds and the pins of their ideal voltage output (the node voltage is defined even
 # when nothing else is connected: a control signal read by expressions)
 VOLTAGE_OUTPUTS = {"vsource": (0, 1), "bvsource": (0, 1), "vcvs": (0, 1), "ccvs": (0, 1),
                    "hall": (1, 2)}

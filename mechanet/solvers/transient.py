@@ -362,7 +362,6 @@ class Transient:
                 # by a floating neutral, each diode of the phase wanting to switch back).  Take
                 # it; the next event moves on from there.  (Friction is never relaxed so:
                 # fs < fc under a push between them must stop the run.)
-                self.stats_sliding = getattr(self, "stats_sliding", 0) + 1
                 return self._commit(*fallback, t, 2 * h)
         names = ", ".join(self.sys.switches[k].name for k in inv)
         raise SimulationError(f"no consistent mode for switched elements {names}", t)
