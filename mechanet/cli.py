@@ -428,6 +428,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return EXIT_SIM
+    except BrokenPipeError:
+        # the reader went away (`mechanet ... | head`): not an error of ours or the user's
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except Exception as e:  # noqa: BLE001 - the one place that turns bugs into exit code 3
         if args.debug:
             traceback.print_exc()
