@@ -53,11 +53,20 @@ def _hall(el, b):
     b.output("wm", wm, "rad/s")
 
 
-def _boost(el, b):
+def boost_ports_and_states(b):
+    """The boost's port voltages (vin, vbus, vref, relative to gnd) and its power-stage
+    unknowns: inductor current i and the inductor input voltage vx behind the blocking
+    diode."""
     vin, vbus, vref = b.v(0) - b.v(3), b.v(1) - b.v(3), b.v(2) - b.v(3)
-    L, rl = b.p("l"), b.p("rl")
     i = b.unknown("i", differential=True, unit="A")
-    vx = b.unknown("vx", unit="V")               # inductor input, behind the blocking diode
+    vx = b.unknown("vx", unit="V")
+    return vin, vbus, vref, i, vx
+
+
+def pi_duty(b, vin, vref):
+    """The boost's PI input-voltage controller: writes the integrator state z and its
+    equation, returns (d, vset, du) with du the unsaturated controller output.  Shared by the
+    averaged ``boost`` and the switched ``boost_pwm`` (mechanet/library/pwm.py)."""
     z = b.unknown("z", differential=True, unit="1")
     vset = _max(vref, b.p("vopen"))
     e = vin - vset
@@ -65,10 +74,18 @@ def _boost(el, b):
     d = _clamp(du, 0, 1)
     # PI with back-calculation anti-windup: the integrator is pulled back by (d - du)/tt
     b.eq(b.d(z) - (b.p("ki") * e + (d - du) / b.p("tt")))
-    b.eq(L * b.d(i) - (vx - (1 - d) * vbus - rl * i))
+    return d, vset, du
+
+
+def boost_stage(b, vin, vbus, i, vx, gate, d, vset):
+    """The boost's power stage driven by ``gate`` (the duty cycle d when averaged, the PWM
+    gate q when switched): L di/dt = vx - (1 - gate)*v_bus - rl*i, blocking diode i >= 0,
+    bus current (1 - gate)*i; with its energy terms and outputs."""
+    L, rl = b.p("l"), b.p("rl")
+    b.eq(L * b.d(i) - (vx - (1 - gate) * vbus - rl * i))
     b.switch("diode", vin - vx, i, vf=0, ron=0)   # vx: relative to gnd, like vin
     b.flow(0, 3, i)                          # drawn from the input
-    b.flow(3, 1, (1 - d) * i)                # delivered into the bus
+    b.flow(3, 1, (1 - gate) * i)             # delivered into the bus
     b.through(i)
     b.loss(rl * i * i)
     b.store(L * i * i / 2)
@@ -76,6 +93,12 @@ def _boost(el, b):
     b.output("vset", vset, "V")
     b.output("iin", i, "A")
     b.output("pin", vin * i, "W")
+
+
+def _boost(el, b):
+    vin, vbus, vref, i, vx = boost_ports_and_states(b)
+    d, vset, _ = pi_duty(b, vin, vref)
+    boost_stage(b, vin, vbus, i, vx, d, d, vset)
 
 
 def _charger(el, b):
@@ -118,6 +141,14 @@ def _battery(el, b):
     b.output("voc", voc, "V")
 
 
+BOOST_PARAMS = (
+    Param("l", "H", 100e-6, 0, lo_open=True, doc="boost inductance"),
+    Param("rl", "ohm", 0.05, 0, doc="inductor and switch resistance"),
+    Param("vopen", "V", 7.0, 0, doc="open voltage: the input is never held below"),
+    Param("kp", "V^-1", 0.02, 0, doc="PI proportional gain on the input voltage"),
+    Param("ki", "V^-1/s", 20.0, 0, doc="PI integral gain"),
+    Param("tt", "s", 1e-3, 0, lo_open=True, doc="anti-windup tracking time"))
+
 EHC = (
     Component("hall", (Port("shaft", "rotational"), Port("out", E), Port("ref", E, default="0")),
               (Param("tau", "s", 0.0, 0, doc="first-order lag of the speed measurement"),),
@@ -125,12 +156,7 @@ EHC = (
               doc="Hall-sensor speed measurement: v(out) [V] = shaft speed [rad/s], through a "
                   "first-order lag tau (0: none).", stamp=_hall, outputs=(("wm", "rad/s"),)),
     Component("boost", (Port("in", E), Port("bus", E), Port("ref", E), Port("gnd", E, "0")),
-              (Param("l", "H", 100e-6, 0, lo_open=True, doc="boost inductance"),
-               Param("rl", "ohm", 0.05, 0, doc="inductor and switch resistance"),
-               Param("vopen", "V", 7.0, 0, doc="open voltage: the input is never held below"),
-               Param("kp", "V^-1", 0.02, 0, doc="PI proportional gain on the input voltage"),
-               Param("ki", "V^-1/s", 20.0, 0, doc="PI integral gain"),
-               Param("tt", "s", 1e-3, 0, lo_open=True, doc="anti-windup tracking time")),
+              BOOST_PARAMS,
               keyword="boost", analog="averaged boost: L, ideal diode, (1-d)*v_bus",
               doc=__doc__, stamp=_boost,
               outputs=(("d", "1"), ("vset", "V"), ("iin", "A"), ("pin", "W"))),

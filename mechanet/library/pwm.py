@@ -3,9 +3,9 @@
 ``boost_pwm`` has the ports and parameters of ``boost`` (in, bus, ref, gnd; l, rl, vopen, kp,
 ki, tt) plus the switching frequency ``fsw``.  The PI controller is the same law (set point
 max(V_ref, V_open), d = clamp(kp*e + z, 0, 1), back-calculation anti-windup
-dz/dt = ki*e + (d - du)/tt): ``pi_duty`` below writes it, in the same order of unknowns and
-parameters as ``boost``, so that the duty-cycle expressions of the two stamps are identical
-(tests/test_pwm_boost.py compares them symbolically).  A sawtooth carrier
+dz/dt = ki*e + (d - du)/tt): both stamps call ``ehc.pi_duty`` and ``ehc.boost_stage``, so the
+duty-cycle expressions are identical (tests/test_pwm_boost.py compares them symbolically) and
+only the gate differs.  A sawtooth carrier
 c(t) = frac(fsw*t) (trailing-edge modulation) is compared with d to give the gate
 
     q = 1 if d > c(t) else 0          (switch on at every t = k/fsw, off when c reaches d)
@@ -36,24 +36,9 @@ from __future__ import annotations
 import sympy as sp
 
 from .base import Component, Param, Port
-from .ehc import _clamp, _max
+from .ehc import BOOST_PARAMS, boost_ports_and_states, boost_stage, pi_duty
 
 E = "electrical"
-
-
-def pi_duty(b, vin, vref):
-    """The boost's PI input-voltage controller: writes the integrator state z and its equation,
-    returns (d, vset, du) with du the unsaturated controller output.  Same law, and the same
-    order of unknowns and parameters, as ``ehc._boost`` (which does not call this helper: that
-    needs an edit of ehc.py, so these lines are duplicated there for now)."""
-    z = b.unknown("z", differential=True, unit="1")
-    vset = _max(vref, b.p("vopen"))
-    e = vin - vset
-    du = b.p("kp") * e + z
-    d = _clamp(du, 0, 1)
-    # PI with back-calculation anti-windup: the integrator is pulled back by (d - du)/tt
-    b.eq(b.d(z) - (b.p("ki") * e + (d - du) / b.p("tt")))
-    return d, vset, du
 
 
 def carrier(b):
@@ -62,39 +47,21 @@ def carrier(b):
 
 
 def _boost_pwm(el, b):
-    vin, vbus, vref = b.v(0) - b.v(3), b.v(1) - b.v(3), b.v(2) - b.v(3)
-    L, rl = b.p("l"), b.p("rl")
-    i = b.unknown("i", differential=True, unit="A")
-    vx = b.unknown("vx", unit="V")               # inductor input, behind the blocking diode
+    vin, vbus, vref, i, vx = boost_ports_and_states(b)
     d, vset, du = pi_duty(b, vin, vref)
     # gate q = [d > c]; written on the unsaturated du = kp*e + z, which is the same for a
     # carrier in [0, 1) (du < 0 <= c and du > 1 > c decide as d = 0 and d = 1 do) and keeps
     # the condition a plain comparison (sympy turns a Piecewise inside a relation into boolean
     # logic, which the vectorised output code prints as and/or, invalid on arrays)
     q = sp.Piecewise((1, du > carrier(b)), (0, True))
-    b.eq(L * b.d(i) - (vx - (1 - q) * vbus - rl * i))
-    b.switch("diode", vin - vx, i, vf=0, ron=0)   # vx: relative to gnd, like vin
-    b.flow(0, 3, i)                          # drawn from the input
-    b.flow(3, 1, (1 - q) * i)                # delivered into the bus
-    b.through(i)
-    b.loss(rl * i * i)
-    b.store(L * i * i / 2)
-    b.output("d", d, "1")
-    b.output("vset", vset, "V")
-    b.output("iin", i, "A")
+    boost_stage(b, vin, vbus, i, vx, q, d, vset)
     b.output("q", q, "1")
-    b.output("pin", vin * i, "W")
 
 
 PWM = (
     Component("boost_pwm", (Port("in", E), Port("bus", E), Port("ref", E), Port("gnd", E, "0")),
-              (Param("l", "H", 100e-6, 0, lo_open=True, doc="boost inductance"),
-               Param("rl", "ohm", 0.05, 0, doc="inductor and switch resistance"),
-               Param("vopen", "V", 7.0, 0, doc="open voltage: the input is never held below"),
-               Param("kp", "V^-1", 0.02, 0, doc="PI proportional gain on the input voltage"),
-               Param("ki", "V^-1/s", 20.0, 0, doc="PI integral gain"),
-               Param("tt", "s", 1e-3, 0, lo_open=True, doc="anti-windup tracking time"),
-               Param("fsw", "Hz", 20e3, 0, lo_open=True, doc="switching frequency")),
+              BOOST_PARAMS + (Param("fsw", "Hz", 20e3, 0, lo_open=True,
+                                    doc="switching frequency"),),
               keyword="boost_pwm", analog="switched boost: L, ideal diode, (1-q)*v_bus, "
                                           "q = PWM(d) from a sawtooth at fsw",
               doc=__doc__, stamp=_boost_pwm,

@@ -129,7 +129,6 @@ class _Reducer:
         self.dom = dict(circuit.node_domains)
         self.order = {n: k for k, n in enumerate(circuit.nodes)}
         self.taken = {n.lower() for n in circuit.elements}
-        self.lumped_nodes: dict[str, str] = {}
         self.dropped: list[tuple[str, float]] = []
         self.warnings: list[str] = []
         self.new_transducers: list[Element] = []
@@ -367,7 +366,6 @@ class _Reducer:
                              f"motion between {ref} and {n}, which one {kind} cannot express",
                              hint=f"keep one of them with --keep {members[0].name}")
         el = Element(name, kind, nodes, {pname: val})
-        self.lumped_nodes[name] = pname
         self._formula[name] = (pname, expr, tuple(m.name for m in members))
         self.steps.append(f"collapse {', '.join(m.name for m in members)} into {name} "
                           f"({kind} {nodes[0]} -> {nodes[1]}): {pname} = {sp.sstr(expr)}")
@@ -512,7 +510,6 @@ class _Reducer:
                       options=dict(self.c.options), params=dict(self.c.params),
                       models=dict(self.c.models), source=self.c.source)
         lumped: list[Lumped] = []
-        placed: set[str] = set()
         order = list(self.c.elements)
         first_of: dict[str, int] = {}
         for it in self.items.values():
@@ -560,7 +557,6 @@ class _Reducer:
                     unit = get(el.kind).param(pname).unit_text(None)
                     lumped.append(Lumped(name, pname, expr, el.params[pname],
                                          unit if isinstance(unit, str) else "", origin))
-            placed.add(name)
         nodes = set(out.nodes)
         out.node_domains = {n: d for n, d in self.c.node_domains.items() if n in nodes}
         out.node_names = {n: s for n, s in self.c.node_names.items() if n in nodes}
