@@ -269,7 +269,8 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
             T, X, DX, stats):
     """Integrate from state (t, h, hp, order, hmax, hmin, htiny, nrec, bp_index) until t_end,
     an event or a full output buffer.  Returns a code: 0 reached t_end, 1 event (x is the state
-    just past the crossing), 2 output buffer full, 3 step too small, 4 Newton failure."""
+    just past the crossing), 2 output buffer full, 3 step too small, 4 Newton failure, 5 time
+    cannot advance (the step is below the float spacing of t: t + h == t)."""
     n = x.shape[0]
     t = state[0]
     h = state[1]
@@ -311,6 +312,10 @@ def advance(x, xp, state, t_end, p, s, sig, M, diff, scale, vscale, reltol, abst
         if ib < nb and t + h >= bps[ib] - hmin:
             h = bps[ib] - t
             hit_bp = True
+        if t + h <= t:
+            # h is below the float spacing of t: the loop would repeat this step forever
+            code = 5
+            break
         sources(t + h, wk, wa, wt, wy, woff, wlen, wrep, wder, wscale, u)
         ok, err = bdf_step(x, xp, xpp, hp, hpp, h, order, t, u, p, s, sig, M, scale, reltol,
                            abstol, f, J, w, diff, xn, dxn, lim, stats)

@@ -19,6 +19,12 @@ class EnergyTerm:
     joules: float    # integrated work / dissipation, or change of stored energy
 
 
+#: Energies below this (J) are rounding noise of the integration for any circuit mechanet is
+#: meant for (a MEMS harvester's cycle carries nanojoules); the balance is judged absolutely
+#: below it.
+ENERGY_FLOOR = 1e-12
+
+
 @dataclass
 class EnergyReport:
     """Energy balance: supplied = dissipated + change of stored (+ switching impacts).
@@ -46,9 +52,29 @@ class EnergyReport:
         return self.supplied - self.dissipated - self.stored - self.impact
 
     @property
+    def scale(self) -> float:
+        """The energy the balance is judged against, J: the larger of the supplied energy,
+        the dissipated plus stored energy, and ENERGY_FLOOR."""
+        return max(abs(self.supplied), self.dissipated + abs(self.stored), ENERGY_FLOOR)
+
+    @property
+    def negligible(self) -> bool:
+        """True when less than ENERGY_FLOOR was exchanged: the terms are rounding noise and a
+        relative error of them means nothing."""
+        return self.scale <= ENERGY_FLOOR
+
+    @property
     def relative_error(self) -> float:
-        scale = max(abs(self.supplied), self.dissipated + abs(self.stored), 1e-300)
-        return abs(self.residual) / scale
+        """|residual| / scale (scale never below ENERGY_FLOOR, so 1e-19 J of rounding noise
+        in a circuit where nothing happens is not a 100 % error)."""
+        return abs(self.residual) / self.scale
+
+    def balance_text(self) -> str:
+        """'balance error 0.0012 %', or the absolute residual when nothing was exchanged."""
+        if self.negligible:
+            return (f"balance error {self.residual:.3g} J (less than {ENERGY_FLOOR:g} J "
+                    "exchanged: no relative error)")
+        return f"balance error {100 * self.relative_error:.3g} %"
 
     def table(self) -> str:
         lines = [f"{'element':<24} {'term':<10} {'label':<12} {'energy [J]':>14}"]
@@ -59,7 +85,7 @@ class EnergyReport:
                          f"{self.impact:>14.6g}")
         lines.append(f"supplied {self.supplied:.6g} J = dissipated {self.dissipated:.6g} J + "
                      f"stored {self.stored:.6g} J + residual {self.residual:.3g} J "
-                     f"({100 * self.relative_error:.3g} %)")
+                     f"({self.balance_text()})")
         return "\n".join(lines)
 
 

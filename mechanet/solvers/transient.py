@@ -28,6 +28,20 @@ from .kernels_common import sources as kernel_sources
 from .waveforms import breakpoints
 
 
+def _quiet_fp(fn):
+    """Run ``fn`` without numpy's floating-point warnings: the integrator tests every Newton
+    update and every step for finiteness (a non-finite one is rejected, and a run that cannot
+    go on ends with a SimulationError), so an overflow inside a trial evaluation is handled,
+    not news for the user's terminal."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+            return fn(*args, **kwargs)
+    return wrapper
+
+
 @dataclass
 class TranOptions:
     tstop: float
@@ -435,6 +449,23 @@ class Transient:
         return 0.0 if fn is None else fn(x, t)
 
     # -- main loop ----------------------------------------------------------------------------
+    def _check_step_limits(self, t0: float, tstop: float, hmax: float) -> None:
+        """Refuse before stepping a maximum step that cannot reach tstop: one below the float
+        resolution of t (time would never advance) or one that needs more than max_steps
+        steps (the run would end only at that limit, after hours)."""
+        o = self.opts
+        res = float(np.spacing(max(abs(t0), abs(tstop))))
+        if hmax <= 4 * res:
+            raise SimulationError(
+                f"maximum step {hmax:.3g} s is below the float resolution of the time near "
+                f"t = {tstop:.6g} s ({res:.3g} s): time cannot advance; raise tmax", t0)
+        need = (tstop - t0) / hmax
+        if need > o.max_steps:
+            raise SimulationError(
+                f"maximum step {hmax:.3g} s needs {need:.3g} steps for the {tstop - t0:.6g} s "
+                f"run, more than the limit of {o.max_steps:.3g} steps; raise tmax", t0)
+
+    @_quiet_fp
     def run(self):
         o = self.opts
         st = self.st
@@ -450,6 +481,7 @@ class Transient:
         span = tstop - t0
         hmax = o.tmax if o.tmax > 0 else min(span, period or span) / 50.0
         hmin = o.hmin if o.hmin > 0 else span * 1e-14
+        self._check_step_limits(t0, tstop, hmax)
         self._h_tiny = max(span * 1e-10, 1e-13)
         bps = np.array([b for b in st.src.breakpoints(tstop) if b > t0] or [2 * tstop + 1.0])
         x = self.initial_state()
@@ -510,6 +542,10 @@ class Transient:
                 raise SimulationError("time step too small", t)
             if code == 4:
                 raise SimulationError("Newton iteration did not converge", t)
+            if code == 5:
+                raise SimulationError(
+                    f"time cannot advance: the step {state[1]:.3g} s is below the float "
+                    f"resolution of t ({np.spacing(t):.3g} s)", t)
             if code == 1:
                 trig = self._bad(x, t, self._src(t), self.s, self.sig)
                 e_before = self._stored(x, t)
@@ -619,6 +655,7 @@ def _hermite(t, x, dx, q):
             + (3 * s2 - 2 * s3) * x[i + 1] + (s3 - s2) * h * dx[i + 1])
 
 
+@_quiet_fp
 def operating_point_state(st: Stepper, t: float, u: np.ndarray, s: np.ndarray,
                           sig: np.ndarray) -> np.ndarray:
     """Solve f(x) = 0 (capacitors open, inductors shorted) choosing switch modes by iteration
@@ -742,8 +779,58 @@ def check_regular(st: Stepper, x: np.ndarray, t: float, s, sig) -> None:
         return
     raise StructuralError(
         "singular system: the unknowns " + ", ".join(names) + " are not determined",
-        None, "look for a node only connected through sources or switches, or a "
-              "transformer side with no reference")
+        _unknown_loc(st.sys, names), "look for a node only connected through sources or "
+        "switches, or a transformer side with no reference")
+
+
+def check_solvable(system: System, kernels: Kernels, params: np.ndarray,
+                   t: float = 0.0) -> None:
+    """The regularity check a transient run makes first (``check_regular`` in the initial
+    modes, at zero initial values), for ``mechanet check``: a netlist that check accepts is
+    not refused as singular when it runs."""
+    st = Stepper(system, kernels, params)
+    s = np.array([0.0 if w.kind == "diode" or w.driven else 1.0 for w in system.switches])
+    sig = np.array([1.0 if w.driven else 0.0 for w in system.switches])
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        check_regular(st, np.zeros(st.n), t, s, sig)
+
+
+def _unknown_loc(system: System, names: list[str]):
+    """The netlist location of the first element among the unknowns ``names`` (an element's
+    own unknown 'V1.i', or an element on node 'v(n)'), for the singular-system message."""
+    elements = system.circuit.elements
+    by_lower = {k.lower(): el for k, el in elements.items()}
+    for name in names:
+        el = by_lower.get(name.split(".")[0].lower()) if "." in name else None
+        if el is not None and getattr(el, "loc", None) is not None:
+            return el.loc
+    for name in names:
+        if "(" in name and name.endswith(")"):
+            node = name[name.index("(") + 1:-1]
+            for el in elements.values():
+                if node in el.nodes and getattr(el, "loc", None) is not None:
+                    return el.loc
+    return None
+
+
+def _equilibrate(A: np.ndarray, sweeps: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """``A`` scaled by diagonal row and column factors (powers of 2, so exact) until every row
+    and column has its largest entry near 1.  Rank and structural singularity are invariant
+    under such scaling; ill-scaled but valid values (a 1e10 F capacitor behind 1 kohm) are not
+    mistaken for a singular pencil.  Returns the scaled matrix and the column factors
+    (a null vector v of the scaled matrix is col * v in the original unknowns)."""
+    A = A.copy()
+    col = np.ones(A.shape[1])
+    for _ in range(sweeps):
+        r = np.max(np.abs(A), axis=1)
+        r[r == 0] = 1.0
+        A /= np.exp2(np.round(np.log2(r)))[:, None]
+        c = np.max(np.abs(A), axis=0)
+        c[c == 0] = 1.0
+        f = np.exp2(np.round(np.log2(c)))
+        A /= f[None, :]
+        col /= f
+    return A, col
 
 
 def _singular_unknowns(st: Stepper, x: np.ndarray, t: float, s, sig) -> list[str] | None:
@@ -761,11 +848,12 @@ def _singular_unknowns(st: Stepper, x: np.ndarray, t: float, s, sig) -> list[str
                               "at zero initial values?", t)
     rng = np.random.default_rng(0)
     a = 10 ** rng.uniform(-2, 6)
-    A = a * st.M - st.J
+    A, col = _equilibrate(a * st.M - st.J)
     sv = np.linalg.svd(A, compute_uv=True)
     smax = sv[1][0] if sv[1].size else 1.0
     if sv[1].size and sv[1][-1] < 1e-13 * smax:
-        null = sv[2][-1]
+        null = col * sv[2][-1]
+        null /= np.max(np.abs(null))
         idx = np.argsort(-np.abs(null))[:4]
         return [st.sys.names[i] for i in idx if abs(null[i]) > 1e-3]
     return None
