@@ -180,3 +180,16 @@ def test_readme_test_command_prints_a_count(tmp_path):
                        text=True, cwd=ROOT, timeout=300)
     assert r.returncode == 0
     assert " passed" in r.stdout.strip().splitlines()[-1]
+
+
+def test_readme_python_snippet_runs_as_pasted(tmp_path):
+    """Every ```python block of the README runs in a fresh interpreter from the repository
+    root (main's used an undefined t_samples)."""
+    import re
+
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), re.S)
+    assert blocks
+    for code in blocks:
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           cwd=ROOT, timeout=300)
+        assert r.returncode == 0, r.stderr
