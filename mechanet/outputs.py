@@ -24,14 +24,20 @@ from .errors import InputError
 TMP_SUFFIX = ".part"
 
 
-def check_output(path: str | Path, what: str = "output") -> Path:
+def check_output(path: str | Path, what: str = "output", example: str | None = None) -> Path:
     """``path`` as a Path if a file can be written there; otherwise an InputError naming it.
 
-    ``what`` names the option in the message (``-o``, ``--plot``...)."""
+    ``what`` names the option in the message (``-o``, ``--plot``...); ``example`` is a file
+    name for the hint when ``path`` is a directory (default ``out`` + the usual suffix of
+    ``what``: ``.png`` for a plot, ``.json`` for JSON, else ``.csv``)."""
     p = Path(path)
     if p.is_dir():
+        if example is None:
+            low = what.lower()
+            example = "out.png" if "plot" in low else "out.json" if "json" in low else \
+                "out.csv"
         raise InputError(f"{what} {path}: is a directory",
-                         hint="give a file name, e.g. " + str(p / "out.csv"))
+                         hint="give a file name, e.g. " + str(p / example))
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.exists():
         raise InputError(f"{what} {path}: directory {parent} does not exist",
@@ -46,23 +52,46 @@ def check_output(path: str | Path, what: str = "output") -> Path:
 @contextlib.contextmanager
 def atomic_write(path: str | Path, mode: str = "w", **open_kw) -> Iterator[IO]:
     """Open a temporary file beside ``path``; on a clean exit it replaces ``path`` (atomic
-    rename), on an exception it is removed and ``path`` is left as it was."""
+    rename), on an exception (KeyboardInterrupt included) it is removed and ``path`` is left
+    as it was.  Text modes default to UTF-8 and ``newline=""`` (``\\n`` written as is, the same
+    bytes on every platform).  The new file gets the permissions of the one it replaces, or
+    those a plain ``open`` would give."""
     p = Path(path)
     if "b" not in mode:
         open_kw.setdefault("encoding", "utf-8")
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=TMP_SUFFIX,
-                               dir=str(p.parent) if str(p.parent) else ".")
+        open_kw.setdefault("newline", "")
+    parent = str(p.parent) if str(p.parent) else "."
+    try:
+        perms = p.stat().st_mode & 0o7777
+    except OSError:
+        perms = 0o666 & ~_umask()
+    # mkstemp: a new name only this process opened (O_EXCL), in the same directory so that
+    # the rename is atomic (same file system)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=TMP_SUFFIX, dir=parent)
     try:
         with os.fdopen(fd, mode, **open_kw) as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
+        os.chmod(tmp, perms)
         os.replace(tmp, p)
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+    _sync_dir(parent)
+
+
+def _sync_dir(directory: str) -> None:
+    """Make a rename durable (POSIX; a no-op where directories cannot be opened)."""
+    if os.name != "posix":
+        return
+    with contextlib.suppress(OSError):
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
 
 
 def atomic_text(path: str | Path, text: str) -> Path:
@@ -93,7 +122,14 @@ def retire(*paths: str | Path) -> list[Path]:
 
 
 def _umask() -> int:
-    mask = os.umask(0)
+    """The process umask.  Read from /proc on Linux: setting and restoring it (the only
+    portable way) briefly gives other threads' new files the mask 0."""
+    with contextlib.suppress(OSError, ValueError):
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    mask = os.umask(0o022)
     os.umask(mask)
     return mask
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..outputs import atomic_write, check_output
 from ..solvers.result import Result
 
 _HEADER = re.compile(r"^\s*(.*?)\s*(?:\[([^\]]*)\])?\s*$")
@@ -33,13 +34,17 @@ def _head(name: str, unit: str) -> str:
 
 
 def write_csv(result: Result, path: str | Path, probes: list[str] | None = None) -> list[str]:
-    """Write ``result`` (all signals, or only ``probes``) to ``path``; returns the column
-    names written after the first."""
+    """Write ``result`` (all signals, or only ``probes``) to ``path`` (atomically: a
+    temporary name renamed when complete); returns the column names written after the
+    first."""
+    check_output(path, "CSV file")
     cols = _columns(result, probes)
     first = "time [s]" if result.analysis != "dc" else "sweep"
     data = [np.asarray(result.t, dtype=float)] + [np.asarray(result.signals[c], dtype=float)
                                                    for c in cols]
-    with open(path, "w", newline="") as fh:
+    # under a temporary name until the last row is written: a run killed meanwhile leaves the
+    # previous file (or none), never a truncated one under the final name
+    with atomic_write(path, newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow([first] + [_head(c, result.units.get(c, "")) for c in cols])
         for row in zip(*data):

@@ -1,12 +1,15 @@
-"""Waveform plots: one subplot per unit (signals sharing a unit share an axis), PNG at 120 dpi."""
+"""Waveform plots: one subplot per unit (signals sharing a unit share an axis), at 120 dpi, in
+the format the file's extension names (PNG, PDF, SVG, EPS...: :func:`plot_formats`)."""
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
 
 from ..analogies import DOMAINS
 from ..errors import InputError
+from ..outputs import atomic_write, check_output
 from ..solvers.result import Result
 
 # A readable name for the y axis of each unit.
@@ -30,9 +33,41 @@ def _groups(result: Result, probes: list[str] | None) -> dict[str, list[str]]:
     return groups
 
 
+def plot_formats() -> dict[str, str]:
+    """File extensions matplotlib's Agg canvas can write here -> description (``png``,
+    ``pdf``, ``svg``, ``eps``, ``ps``, ``jpg``, ``tif``...).  PGF is listed only when its TeX
+    program is installed: matplotlib needs it to lay out the labels."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    kinds = dict(FigureCanvasAgg(Figure()).get_supported_filetypes())
+    if "pgf" in kinds and shutil.which(str(matplotlib.rcParams["pgf.texsystem"])) is None:
+        del kinds["pgf"]
+    return kinds
+
+
+def check_plot_path(path: str | Path, what: str = "--plot") -> Path:
+    """``path`` if a plot can be written there in the format its extension names; otherwise
+    an InputError (exit 2) naming the supported formats.  Needs no result: called before a
+    run starts."""
+    p = check_output(path, what)
+    ext = p.suffix[1:].lower()
+    kinds = plot_formats()
+    if ext not in kinds:
+        listed = ", ".join(f".{k}" for k in sorted(kinds))
+        said = f"the extension .{ext} is not a plot format" if ext else \
+            "no extension to choose the plot format by"
+        raise InputError(f"{what} {path}: {said}", hint=f"use one of {listed}")
+    return p
+
+
 def plot(result: Result, path: str | Path, probes: list[str] | None = None,
          title: str | None = None, dpi: int = 120) -> Path:
-    """Plot ``probes`` (default: every signal) of ``result`` to the PNG ``path``."""
+    """Plot ``probes`` (default: every signal) of ``result`` to ``path``, in the format of its
+    extension (see :func:`plot_formats`; InputError for another).  The file is written under
+    a temporary name and renamed when complete."""
+    path = check_plot_path(path, "plot")
     # A bare Figure renders with the Agg canvas and leaves pyplot's global state alone.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -73,6 +108,6 @@ def plot(result: Result, path: str | Path, probes: list[str] | None = None,
         bottom.set_xlim(t[0], t[-1])
     fig.suptitle(title or f"mechanet {result.analysis}: " + ", ".join(
         n for ns in groups.values() for n in ns)[:90], fontsize=12)
-    path = Path(path)
-    fig.savefig(path, dpi=dpi)
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format=path.suffix[1:].lower(), dpi=dpi)
     return path

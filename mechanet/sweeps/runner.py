@@ -51,7 +51,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import InputError, SimulationError
+from ..errors import InputError, SimulationError, SimulationWarning
+from ..outputs import atomic_text, check_output
 from .grid import Grid, format_value
 
 ENERGY_COLUMNS = ("energy_supplied_J", "energy_dissipated_J", "energy_stored_J",
@@ -231,25 +232,21 @@ def compute_point(job: SweepJob, point: Sequence[float]) -> dict:
     return row
 
 
-_JOB: SweepJob | None = None
+def _worker_main(conn, job: SweepJob, parent_pid: int) -> None:
+    """A sweep worker process: computes the points it receives on ``conn`` until it receives
+    None or the parent goes away (it then ends too, see :mod:`mechanet.procs`)."""
+    from ..procs import die_with_parent, worker_signals
 
-
-def _init_worker(job: SweepJob, warm: Sequence[float] | None) -> None:
-    """ProcessPoolExecutor initializer: remember the job and build the first Model."""
-    global _JOB
-    _JOB = job
-    if warm is not None:
+    die_with_parent(parent_pid)
+    worker_signals()
+    while True:
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                model_for(job, job.split(warm)[0])
-        except Exception:  # noqa: BLE001 - the point itself reports it
-            pass
-
-
-def _pool_task(point: Sequence[float]) -> dict:
-    assert _JOB is not None
-    return compute_point(_JOB, point)
+            point = conn.recv()
+        except (EOFError, OSError):
+            return
+        if point is None:
+            return
+        conn.send(compute_point(job, point))
 
 
 def dask_task(job: SweepJob, point: Sequence[float]) -> dict:
@@ -319,18 +316,25 @@ class ResultsFile:
         self.header = header
         self.nparams = nparams
         self._f = None
+        #: the text of a last line cut short by a kill, dropped by :meth:`open` (or None)
+        self.dropped: str | None = None
 
     def open(self) -> dict[tuple[str, ...], list[str]]:
         """Create the file (header) or check the existing one; returns its complete rows by
-        key.  A last line cut short by a kill is dropped."""
+        key.  A last line cut short by a kill (no newline: every row is written with its
+        newline in one fsync'ed write) is removed from the file and kept in ``dropped``; its
+        point is computed again."""
         done: dict[tuple[str, ...], list[str]] = {}
         p = self.path
         if p.exists() and p.stat().st_size > 0:
             raw = p.read_bytes()
             if not raw.endswith(b"\n"):
                 cut = raw.rfind(b"\n") + 1
+                self.dropped = raw[cut:].decode("utf-8", errors="replace")
                 with open(p, "r+b") as f:
                     f.truncate(cut)
+                    f.flush()
+                    os.fsync(f.fileno())
                 raw = raw[:cut]
             rows = list(csv.reader(io.StringIO(raw.decode("utf-8", errors="replace"))))
             if rows:
@@ -355,11 +359,8 @@ class ResultsFile:
                     if len(r) == len(want):
                         done.setdefault(tuple(r[:self.nparams]), r)
         if not p.exists() or p.stat().st_size == 0:
-            p.parent.mkdir(parents=True, exist_ok=True)
-            with open(p, "w", encoding="utf-8", newline="") as f:
-                f.write(_csv_line(self.header))
-                f.flush()
-                os.fsync(f.fileno())
+            # whole header or no file: a header cut short would be taken for another sweep's
+            atomic_text(p, _csv_line(self.header))
         self._f = open(p, "a", encoding="utf-8", newline="")
         return done
 
@@ -533,7 +534,14 @@ def run_sweep(path: str | Path, grid: Grid | Sequence[str], output: str | Path |
     if not isinstance(grid, Grid):
         grid = Grid.parse(list(grid))
     t0 = time.perf_counter()
-    out = Path(output) if output else default_output(path)
+    # the default (beside the netlist) is checked too: its directory may be read-only
+    out = check_output(Path(output) if output else default_output(path), "-o")
+    if out.resolve() == Path(path).resolve():
+        raise InputError(f"-o {out}: that is the netlist itself",
+                         hint="the results go to a CSV file, e.g. the default "
+                              f"{default_output(path)}")
+    if jobs is not None and jobs < 1:
+        raise InputError(f"--jobs {jobs}: must be >= 1")
     job = SweepJob.create(path, grid, jit)
     model = validate(job, grid)
     header, value_names = header_for(grid, model)
@@ -541,6 +549,18 @@ def run_sweep(path: str | Path, grid: Grid | Sequence[str], output: str | Path |
     rf = ResultsFile(out, header, nparams)
     done = rf.open()
     summary = SweepSummary(out, len(grid))
+    bar = None
+
+    def note(message: str) -> None:
+        """Something the user must hear of even with -q (a warning, on stderr in the CLI)."""
+        if bar is not None:
+            bar.close()               # the next update redraws the bar below the message
+        warnings.warn(message, SimulationWarning, stacklevel=3)
+
+    if rf.dropped is not None:
+        cut = rf.dropped if len(rf.dropped) <= 60 else rf.dropped[:57] + "..."
+        note(f"sweep: {out}: dropped its last line, cut short by a kill while it was being "
+             f"written ({cut!r}); that point is computed again")
     try:
         status_col = header.index("status")
         failed = 0
@@ -555,8 +575,6 @@ def run_sweep(path: str | Path, grid: Grid | Sequence[str], output: str | Path |
         summary.failed = failed
         if jobs is None:
             jobs = os.cpu_count() or 1
-        if jobs < 1:
-            raise InputError(f"--jobs {jobs}: must be >= 1")
         nproc = min(jobs, len(todo)) if todo else 0
         summary.executor = (f"Dask scheduler {scheduler}" if scheduler else
                             "this process" if nproc <= 1 else f"{nproc} processes")
@@ -596,7 +614,7 @@ def run_sweep(path: str | Path, grid: Grid | Sequence[str], output: str | Path |
                 for p in todo:
                     finished(compute_point(job, p))
             else:
-                _run_pool(job, todo, nproc, finished)
+                _run_pool(job, todo, nproc, finished, note)
         finally:
             bar.close()
     finally:
@@ -605,28 +623,120 @@ def run_sweep(path: str | Path, grid: Grid | Sequence[str], output: str | Path |
     return summary
 
 
-def _run_pool(job: SweepJob, todo: list, nproc: int, finished: Callable[[dict], None]) -> None:
+#: Attempts at a point whose worker process dies (killed, out of memory, a crash in compiled
+#: code) before the point is recorded as failed: one death may be a kill from outside, a
+#: second one on the same point is taken as the point's doing.
+POINT_ATTEMPTS = 2
+
+
+@dataclass(eq=False)
+class _Worker:
+    proc: object
+    conn: object
+    point: tuple | None = None
+    started: float = 0.0
+
+
+def _run_pool(job: SweepJob, todo: list, nproc: int, finished: Callable[[dict], None],
+              note: Callable[[str], None]) -> None:
+    """Compute ``todo`` on ``nproc`` worker processes, one point at a time per worker, so that
+    the point of a worker that dies is known: it is computed again in a new worker, and after
+    :data:`POINT_ATTEMPTS` deaths recorded as failed; the other workers are not disturbed.
+    (A ProcessPoolExecutor cannot do this: one dead worker breaks the whole pool and every
+    point in it.)  ``note`` reports a worker's death."""
     import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from collections import deque
+    from multiprocessing.connection import wait
+
+    from ..procs import describe_exit, stop_processes
 
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=nproc, mp_context=ctx, initializer=_init_worker,
-                               initargs=(job, todo[0]))
-    ok = False
+    queue = deque(tuple(p) for p in todo)
+    deaths: dict[tuple[str, ...], list[str]] = {}
+    workers: list[_Worker] = []
+    names = [n for n, _ in job.axes]
+
+    def label(point) -> str:
+        return ", ".join(f"{n}={format_value(v)}" for n, v in zip(names, point))
+
+    def give(w: _Worker) -> None:
+        w.point = queue.popleft() if queue else None
+        w.started = time.perf_counter()
+        try:
+            w.conn.send(w.point)          # None: nothing left, the worker ends
+        except OSError:
+            pass                          # already dead: its sentinel says so
+
+    def start() -> None:
+        here, there = ctx.Pipe()
+        proc = ctx.Process(target=_worker_main, args=(there, job, os.getpid()), daemon=True,
+                           name="mechanet-sweep-worker")
+        proc.start()
+        there.close()
+        w = _Worker(proc, here)
+        workers.append(w)
+        give(w)
+
+    def bury(w: _Worker) -> None:
+        w.proc.join(5.0)
+        why = describe_exit(w.proc.exitcode)
+        workers.remove(w)
+        w.conn.close()
+        point = w.point
+        if point is not None:
+            key = Grid.key(point)
+            seen = deaths.setdefault(key, [])
+            seen.append(why)
+            if len(seen) < POINT_ATTEMPTS:
+                note(f"sweep: the worker process computing {label(point)} died ({why}); "
+                     "computing the point again in a new worker")
+                queue.appendleft(point)
+            else:
+                whys = seen[0] if len(set(seen)) == 1 else ", ".join(seen)
+                msg = (f"worker process died ({whys}) on each of {len(seen)} attempts at "
+                       "this point; not tried again")
+                if "SIGKILL" in whys:
+                    msg += " (a SIGKILL nobody sent is usually the out-of-memory killer)"
+                note(f"sweep: {label(point)}: {msg}")
+                finished({"key": key, "point": tuple(float(v) for v in point),
+                          "status": "failed", "message": msg, "values": {},
+                          "wall": time.perf_counter() - w.started})
+        if queue and len(workers) < nproc:
+            start()
+
     try:
-        pending = {pool.submit(_pool_task, p) for p in todo}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                finished(fut.result())
-        ok = True
+        for _ in range(min(nproc, len(queue))):
+            start()
+        while workers:
+            watched = [w.conn for w in workers] + [w.proc.sentinel for w in workers]
+            ready = set(wait(watched))
+            for w in list(workers):
+                if w.conn not in ready and w.proc.sentinel not in ready:
+                    continue
+                # a result sent just before the worker ended is still in the pipe: read it
+                # first; a pipe closed without one is a death
+                if w.conn.poll():
+                    try:
+                        row = w.conn.recv()
+                    except (EOFError, OSError):
+                        bury(w)
+                        continue
+                    seen = deaths.get(tuple(row["key"]))
+                    if seen:
+                        row["message"] = " | ".join(
+                            m for m in (f"note: the worker process of an earlier attempt "
+                                        f"died ({', '.join(seen)}); computed again",
+                                        row["message"]) if m)
+                    finished(row)
+                    give(w)
+                else:
+                    bury(w)
     finally:
-        if not ok:
-            # stopped by an input error, Ctrl-C or a broken pool: do not wait for the points
-            # still running in the workers (their rows would be thrown away anyway)
-            for proc in list(getattr(pool, "_processes", {}).values()):
-                proc.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
+        # normally every worker has ended; after an input error, Ctrl-C or SIGTERM the
+        # points still running are not waited for (their rows would be thrown away)
+        stop_processes([w.proc for w in workers])
+        for w in workers:
+            w.conn.close()
 
 
 def _run_dask(job: SweepJob, todo: list, address: str, finished: Callable[[dict], None]
@@ -648,11 +758,25 @@ def _run_dask(job: SweepJob, todo: list, address: str, finished: Callable[[dict]
         # task keys name the point: the same point of the same job is the same result
         futs = [client.submit(dask_task, shared, p, pure=False, key="mechanet-sweep-"
                               f"{job.token}-{_digest(Grid.key(p))}") for p in todo]
+        point_of = {f.key: p for f, p in zip(futs, todo)}
+        killed = getattr(distributed, "KilledWorker", None)
         with client.as_current():
             for fut in distributed.as_completed(futs):
                 try:
                     row = fut.result()
                 except Exception as e:  # noqa: BLE001 - the cluster could not run the task
+                    if killed is not None and isinstance(e, killed):
+                        # the scheduler retried the task on other workers (its
+                        # allowed-failures setting) and every one died: the point's failure,
+                        # the other points go on
+                        point = point_of[fut.key]
+                        finished({"key": Grid.key(point),
+                                  "point": tuple(float(v) for v in point), "status": "failed",
+                                  "message": f"Dask worker process died while computing this "
+                                             f"point, on every attempt the scheduler allowed "
+                                             f"({type(e).__name__}); not tried again",
+                                  "values": {}, "wall": math.nan})
+                        continue
                     raise InputError(
                         f"--scheduler {address}: a worker could not run a point: "
                         f"{type(e).__name__}: {e}",
@@ -694,6 +818,15 @@ def load_results(path: str | Path, grid: Grid | Sequence[str]) -> SweepTable:
         text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise InputError(f"cannot read {p}: {e.strerror or e}") from None
+    if text and not text.endswith("\n"):
+        # a row is written with its newline in one go: a last line without one was cut short
+        # by a kill (or is still being written), and a cut number would read as a number
+        cut = text.rfind("\n") + 1
+        if cut:
+            warnings.warn(f"{p}: its last line is cut short (a sweep killed while writing it, "
+                          "or still running) and is left out; rerun the sweep to compute that "
+                          "point", SimulationWarning, stacklevel=2)
+            text = text[:cut]
     rows = list(csv.reader(io.StringIO(text)))
     if not rows:
         raise InputError(f"{p} is empty")
