@@ -773,4 +773,5 @@ def write_json(values: dict[str, float], path: str | Path) -> None:
     failures = getattr(values, "failures", {})
     if failures:
         data["_failed"] = dict(failures)
-    Path(path).write_text(json.dumps(data, indent=2) + "\n")
+    from ..outputs import atomic_text   # temporary name + rename: never a truncated file
+    atomic_text(path, json.dumps(data, indent=2) + "\n")
