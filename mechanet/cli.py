@@ -104,9 +104,26 @@ def _positive(kind, low=None):
 
 def cmd_run(args) -> int:
     from . import api
+    from .outputs import check_output, retire
     from .reports.csvout import write_csv
     from .reports.measure import evaluate, format_measures, write_json
 
+    # Where the results go is checked before the netlist is even parsed: a bad -o or --plot is
+    # refused at once (exit 2), not found after a long run.
+    netlist = Path(args.file)
+    out = check_output(Path(args.output) if args.output else netlist.with_suffix(".csv"),
+                       "-o" if args.output else "the CSV (default -o)")
+    plot_base = None
+    if args.plot:
+        from .reports.plot import check_plot_path, plot
+
+        plot_base = check_plot_path(args.plot)
+    for what, target in (("-o", out), ("--plot", plot_base)):
+        if target is not None and target.resolve() == netlist.resolve():
+            raise InputError(f"{what} {target}: that is the netlist itself",
+                             hint="give another file name")
+    if plot_base is not None and plot_base.resolve() == out.resolve():
+        raise InputError(f"--plot {plot_base}: the same file as the CSV (-o {out})")
     params, runtime = _parse_sets(args.set)
     model = api.load(args.file, params, jit=True if args.jit else None)
     for k, v in runtime.items():
@@ -116,52 +133,80 @@ def cmd_run(args) -> int:
     if tran_kw and not any(a.kind == "tran" for a in circuit.analyses):
         raise InputError("--periodic options need a .tran analysis in the netlist",
                          hint="add e.g. '.tran 1u 1' (tstop bounds the periodic run)")
-    prog = _Progress(not args.quiet, Path(args.file).name)
-    results = model.run(progress=prog, **tran_kw)
-    prog.done()
-    out = Path(args.output) if args.output else Path(args.file).with_suffix(".csv")
-    if circuit.title and not args.quiet:
-        print(f"Circuit: {circuit.title}")
-    for k, res in enumerate(results):
-        path = out if len(results) == 1 else out.with_name(f"{out.stem}.{k + 1}.{res.analysis}"
-                                                           f"{out.suffix}")
-        probes = circuit.probes or None
-        write_csv(res, path, probes)
-        if res.analysis == "op":
-            for name in res.names:
-                print(f"{name} = {res[name][0]:.6g} {res.unit(name)}")
-        if res.analysis == "tran" and circuit.measures:
-            values = evaluate(circuit.measures, res)
-            print(format_measures(values))
-            write_json(values, path.with_suffix(".meas.json"))
-        if res.energy is not None and not args.quiet:
-            if args.energy:
-                print(res.energy.table())
-            else:
-                e = res.energy
-                print(f"energy: supplied {e.supplied:.6g} J, dissipated {e.dissipated:.6g} J, "
-                      f"stored {e.stored:+.6g} J, balance error {100 * e.relative_error:.3g} %")
-        if not args.quiet:
-            st = res.stats
-            if st:
-                print(f"{res.analysis}: {st.get('steps', 0)} steps, {st.get('rejected', 0)} "
-                      f"rejected, {st.get('events', 0)} switching events, "
-                      f"{st.get('seconds', 0):.3g} s")
-            per = st.get("periodic")
-            if per:
-                state = "converged" if per["converged"] else "NOT converged"
-                print(f"periodic: {state} after {per['periods']} periods of "
-                      f"{per['period']:.6g} s (residual {per['residual']:.3g}, tolerance "
-                      f"{per['tol']:g}); kept {res.t[0]:.6g} .. {res.t[-1]:.6g} s")
-            print(f"wrote {path}")
-        if args.plot:
-            from .reports.plot import plot
-
-            ppath = Path(args.plot) if len(results) == 1 else Path(args.plot).with_name(
-                f"{Path(args.plot).stem}.{k + 1}.png")
-            plot(res, ppath, circuit.probes or None)
+    # The files of this run, one set per analysis.  If it fails from here on they are all
+    # removed: an earlier run's CSV or .meas.json under these names would be taken for this
+    # run's result.
+    many = len(circuit.analyses) > 1
+    csvs = [out.with_name(f"{out.stem}.{k + 1}.{an.kind}{out.suffix}") if many else out
+            for k, an in enumerate(circuit.analyses)]
+    plots = [] if plot_base is None else [
+        plot_base.with_name(f"{plot_base.stem}.{k + 1}{plot_base.suffix}") if many else
+        plot_base for k in range(len(csvs))]
+    planned = csvs + [c.with_suffix(".meas.json") for c in csvs] + plots
+    written: list[Path] = []
+    prog = _Progress(not args.quiet, netlist.name)
+    try:
+        results = model.run(progress=prog, **tran_kw)
+        prog.done()
+        if circuit.title and not args.quiet:
+            print(f"Circuit: {circuit.title}")
+        for k, res in enumerate(results):
+            path = csvs[k]
+            probes = circuit.probes or None
+            write_csv(res, path, probes)
+            written.append(path)
+            if res.analysis == "op":
+                for name in res.names:
+                    print(f"{name} = {res[name][0]:.6g} {res.unit(name)}")
+            meas = path.with_suffix(".meas.json")
+            if res.analysis == "tran" and circuit.measures:
+                values = evaluate(circuit.measures, res)
+                print(format_measures(values))
+                write_json(values, meas)
+                written.append(meas)
+            elif retire(meas):
+                # measures of an earlier run beside this run's CSV would be read as this run's
+                sys.stderr.write(f"note: removed stale {meas} from an earlier run (this run "
+                                 "has no .meas results for it)\n")
+            if res.energy is not None and not args.quiet:
+                if args.energy:
+                    print(res.energy.table())
+                else:
+                    e = res.energy
+                    print(f"energy: supplied {e.supplied:.6g} J, dissipated {e.dissipated:.6g} "
+                          f"J, stored {e.stored:+.6g} J, {e.balance_text()}")
             if not args.quiet:
-                print(f"wrote {ppath}")
+                st = res.stats
+                if st:
+                    print(f"{res.analysis}: {st.get('steps', 0)} steps, {st.get('rejected', 0)} "
+                          f"rejected, {st.get('events', 0)} switching events, "
+                          f"{st.get('seconds', 0):.3g} s")
+                per = st.get("periodic")
+                if per:
+                    state = "converged" if per["converged"] else "NOT converged"
+                    print(f"periodic: {state} after {per['periods']} periods of "
+                          f"{per['period']:.6g} s (residual {per['residual']:.3g}, tolerance "
+                          f"{per['tol']:g}); kept {res.t[0]:.6g} .. {res.t[-1]:.6g} s")
+                print(f"wrote {path}")
+            if plot_base is not None:
+                plot(res, plots[k], probes)
+                written.append(plots[k])
+                if not args.quiet:
+                    print(f"wrote {plots[k]}")
+    except BrokenPipeError:
+        raise                   # the reader of stdout went away; the files are complete
+    except (Exception, KeyboardInterrupt) as exc:
+        prog.done()
+        gone = retire(*planned)
+        stale = [str(g) for g in gone if g not in written]
+        ours = [str(g) for g in gone if g in written]
+        notes = []
+        if stale:
+            notes.append(f"removed stale {', '.join(stale)} from an earlier run")
+        if ours:
+            notes.append(f"removed {', '.join(ours)}, written by this run before it failed")
+        exc.mechanet_notes = notes          # printed by main() after the error itself
+        raise
     return EXIT_OK
 
 
@@ -209,11 +254,14 @@ def cmd_analog(args) -> int:
 
 def cmd_export(args) -> int:
     from . import api
+    from .outputs import atomic_text, check_output
     from .reports.spice_export import export_spice
 
+    if args.output:
+        check_output(args.output, "-o", example="out.cir")
     text = export_spice(api.parse(args.file))
     if args.output:
-        Path(args.output).write_text(text)
+        atomic_text(args.output, text)
     else:
         sys.stdout.write(text)
     return EXIT_OK
@@ -226,8 +274,16 @@ def cmd_reduce(args) -> int:
 
     from . import api
     from .netlist.writer import write
+    from .outputs import atomic_text, check_output
     from .reduction import reduce_circuit
 
+    # both outputs checked before the reduction (and --check's simulations) start
+    for what, target, example in (("-o", args.output, "reduced.cir"),
+                                  ("--json", args.json, "reduced.json")):
+        if target:
+            check_output(target, what, example)
+    if args.output and args.json and Path(args.output).resolve() == Path(args.json).resolve():
+        raise InputError(f"-o and --json name the same file ({args.output})")
     params, _ = _parse_sets(args.set)
     circuit = api.parse(args.file, params)
     red = reduce_circuit(circuit, keep=args.keep or (), inertia_share=args.inertia_share)
@@ -252,7 +308,7 @@ def cmd_reduce(args) -> int:
             for line in red.latex():
                 print("  " + line)
     if args.output:
-        Path(args.output).write_text(text)
+        atomic_text(args.output, text)
         if not args.quiet:
             print(f"wrote {args.output}")
     elif not args.explain:
@@ -273,7 +329,7 @@ def cmd_reduce(args) -> int:
                              "rms_original": c.rms_original, "rms_reduced": c.rms_reduced,
                              "rms_difference": c.rms_difference} for c in comps]
     if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=2))
+        atomic_text(args.json, json.dumps(summary, indent=2))
     return EXIT_OK
 
 
@@ -301,8 +357,12 @@ def cmd_sweep(args) -> int:
 
 def cmd_check(args) -> int:
     from . import api
+    from .solvers.transient import check_solvable
 
-    api.load(args.file)
+    model = api.load(args.file)
+    if model.system.n:
+        # the pencil check a run makes first: check accepts nothing that run calls singular
+        check_solvable(model.system, model.kernels, model.values)
     if not args.quiet:
         print(f"{args.file}: ok")
     return EXIT_OK
@@ -318,17 +378,25 @@ def cmd_derive(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="mechanet", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="mechanet", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="mechanet: acausal netlist-based simulation of electromechanical systems "
+                    "(SPICE-style netlists,\nmechanical parts through the mobility analogy, "
+                    "exact switched-state solver).",
+        epilog="exit codes: 0 ok, 1 simulation failure (no convergence, chatter, a failed "
+               "sweep point),\n            2 bad input (printed as file:line:col: error: ...), "
+               "3 internal error (a bug).\n'mechanet COMMAND --help' describes each command.")
     ap.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = ap.add_subparsers(dest="command", required=True)
     p = sub.add_parser("run", help="run the netlist's analyses (like ngspice -b)")
-    p.add_argument("file")
+    p.add_argument("file", help="the netlist (.cir)")
     p.add_argument("-o", "--output", help="CSV file for the waveforms (default FILE.csv)")
     p.add_argument("--plot", help="PNG file for a plot of the probes")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
                    help="override a .param (NAME) or an element parameter (R1.r)")
     p.add_argument("--energy", action="store_true", help="print the per-component energy table")
-    p.add_argument("-q", "--quiet", action="store_true")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print only results and errors (no progress, no summary)")
     p.add_argument("--jit", action="store_true",
                    help="compile kernels and the integrator with numba (cached on disk)")
     p.add_argument("--periodic", metavar="PERIOD|auto",
@@ -343,18 +411,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="periods kept in the result (default 1)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("equations", help="print the DAE built from the netlist")
-    p.add_argument("file")
-    p.add_argument("--latex", action="store_true")
+    p.add_argument("file", help="the netlist (.cir)")
+    p.add_argument("--latex", action="store_true", help="equations as LaTeX")
     p.set_defaults(func=cmd_equations)
     p = sub.add_parser("analog", help="print each mechanical element beside its analog")
-    p.add_argument("file")
+    p.add_argument("file", help="the netlist (.cir)")
     p.set_defaults(func=cmd_analog)
     p = sub.add_parser("export-spice", help="write an ngspice netlist of the circuit")
-    p.add_argument("file")
-    p.add_argument("-o", "--output")
+    p.add_argument("file", help="the netlist (.cir)")
+    p.add_argument("-o", "--output", help="write the netlist here (default: stdout)")
     p.set_defaults(func=cmd_export)
     p = sub.add_parser("reduce", help="rewrite the netlist into a smaller equivalent one")
-    p.add_argument("file")
+    p.add_argument("file", help="the netlist (.cir)")
     p.add_argument("-o", "--output", help="reduced netlist (default: stdout)")
     p.add_argument("--explain", action="store_true",
                    help="print every step and the formula of each lumped parameter")
@@ -368,11 +436,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="FILE", help="write lumped values (and the check) as JSON")
     p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a .param")
     p.add_argument("--jit", action="store_true", help="compile the check's simulations")
-    p.add_argument("-q", "--quiet", action="store_true")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print only results and errors (no progress, no summary)")
     p.set_defaults(func=cmd_reduce)
     p = sub.add_parser("sweep", help="run the netlist over a parameter grid, one CSV row "
                                      "per point (restartable, parallel)")
-    p.add_argument("file")
+    p.add_argument("file", help="the netlist (.cir)")
     p.add_argument("--param", action="append", required=True, metavar="NAME=SPEC",
                    help="a top-level .param (rval) or element parameter (R1.r) and its "
                         "values: start:stop:step (end included) or v1,v2,...; repeat for a "
@@ -390,8 +459,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("check", help="parse, elaborate, check structure and compile")
-    p.add_argument("file")
-    p.add_argument("-q", "--quiet", action="store_true")
+    p.add_argument("file", help="the netlist (.cir)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print only results and errors (no progress, no summary)")
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("derive", help="print a design derivation (sympy) with its numbers")
     p.add_argument("what", choices=["mppt"],
@@ -416,20 +486,33 @@ def main(argv: list[str] | None = None) -> int:
         args = ap.parse_args(argv)
     except SystemExit as e:
         return EXIT_INPUT if e.code else EXIT_OK
+    from .procs import Terminated, sigterm_raises
+
+    def notes(e: BaseException) -> None:
+        # what a command did about the failure (e.g. stale outputs removed), after the error
+        for line in getattr(e, "mechanet_notes", None) or ():
+            sys.stderr.write(f"note: {line}\n")
+
     old = warnings.showwarning
     warnings.showwarning = _show_warning
     try:
-        if hasattr(args, "file") and not Path(args.file).exists():
-            raise InputError(f"no such file: {args.file}")
-        return args.func(args)
+        # SIGTERM unwinds like Ctrl-C: worker processes are stopped, partial outputs removed
+        with sigterm_raises():
+            if hasattr(args, "file") and not Path(args.file).exists():
+                raise InputError(f"no such file: {args.file}")
+            return args.func(args)
     except InputError as e:
         sys.stderr.write(str(e) + "\n")
+        notes(e)
         return EXIT_INPUT
     except SimulationError as e:
         sys.stderr.write(str(e) + "\n")
+        notes(e)
         return EXIT_SIM
-    except KeyboardInterrupt:
-        sys.stderr.write("interrupted\n")
+    except KeyboardInterrupt as e:
+        sys.stderr.write(("terminated (SIGTERM)" if isinstance(e, Terminated) else
+                          "interrupted") + "\n")
+        notes(e)
         return EXIT_SIM
     except BrokenPipeError:
         # the reader went away (`mechanet ... | head`): not an error of ours or the user's
@@ -443,6 +526,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"internal error: {type(e).__name__}: {e} -- this is a bug in mechanet; "
                          "please report it with the netlist (rerun with --debug for the "
                          "traceback)\n")
+        notes(e)
         return EXIT_INTERNAL
     finally:
         warnings.showwarning = old
