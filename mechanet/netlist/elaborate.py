@@ -31,8 +31,9 @@ from .circuit import GROUND, TRI_ROUND, Analysis, Circuit, Element, Measure, Wav
 from .expr import Expr, Num, ParamDef, canonical, evaluate, parse_expr, resolve
 from .parser import (KV, DotCard, ElementCard, Group, Item, ModelCard, ParamCard, SubcktDef,
                      TitleCard, Word, item_text, is_literal)
-from .values import (CONTROL, PARAM, SPICE_LINE, X_LINE, Quantity, fmt, read_value,
-                     split_number, to_unit)
+from .quoting import clip as _clip, q as _q, qpath as _qpath
+from .values import (CONTROL, PARAM, SPICE_LINE, X_LINE, Quantity, check_ascii_digits, fmt,
+                     read_value, split_number, to_unit)
 
 MAX_SUBCKT_DEPTH = 64
 PRIMITIVE_VALUE = {"R": "r", "L": "l", "C": "c", "E": "gain", "G": "gm", "F": "gain", "H": "r"}
@@ -44,6 +45,8 @@ PROBE_FUNCS = {"v": "node", "vel": "node", "pos": "node", "w": "node", "ang": "n
                "i": "element", "f": "element", "t": "element"}
 MEAS_FUNCS = {"avg", "rms", "min", "max", "pp", "integ", "find", "when"}
 LETTERS = "RLCVIDEGFHBX"
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
+_CELL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?$", re.ASCII)
 _S = unit("s")
 
 
@@ -93,7 +96,7 @@ def _hint_close(word: str, options: list[str], default: str) -> str:
     if close:
         for o in options:
             if o.lower() == close[0]:
-                return f"did you mean '{o}'?"
+                return f"did you mean {_q(o)}?"
     return default
 
 
@@ -153,7 +156,7 @@ class Elaborator:
             if isinstance(c, ModelCard):
                 if c.name.low in self.models:
                     first = self.models[c.name.low]
-                    raise InputError(f"model '{c.name.text}' is defined twice", c.name.loc,
+                    raise InputError(f"model {_q(c.name.text)} is defined twice", c.name.loc,
                                      f"first definition at {first.loc}")
                 self.models[c.name.low] = c
             elif isinstance(c, SubcktDef):
@@ -166,13 +169,13 @@ class Elaborator:
         for c in cards:
             if isinstance(c, SubcktDef):
                 if c.name.low in local:
-                    raise InputError(f"subcircuit '{c.name.text}' is defined twice",
+                    raise InputError(f"subcircuit {_q(c.name.text)} is defined twice",
                                      c.name.loc, f"first definition at {local[c.name.low].loc}")
                 local[c.name.low] = c
                 if self.reg.by_keyword(c.name.low) is not None and id(c) not in self.shadow_warned:
                     self.shadow_warned.add(id(c))
                     warnings.warn(InputWarning(
-                        f"subcircuit '{c.name.text}' hides the library component of that name "
+                        f"subcircuit {_q(c.name.text)} hides the library component of that name "
                         "on X lines", c.name.loc), stacklevel=2)
         defs.update(local)
         return defs
@@ -184,7 +187,7 @@ class Elaborator:
         for key, val in self.overrides.items():
             low = str(key).lower()
             if low not in names:
-                raise InputError(f"no top-level .param '{key}' to override", None,
+                raise InputError(f"no top-level .param {_q(key)} to override", None,
                                  _hint_close(low, [d.name for d in defs],
                                              "overrides replace values of top-level .param "
                                              "cards"))
@@ -201,7 +204,7 @@ class Elaborator:
     # ------------------------------------------------------------ flattening
     def _node(self, w: Word, scope: _Scope) -> str:
         if w.kind != "word" or w.text in ("(", ")", "="):
-            raise InputError(f"'{w.text}' is not a node name", w.loc)
+            raise InputError(f"{_q(w.text)} is not a node name", w.loc)
         low = w.low
         if low in ("0", "gnd"):
             return GROUND
@@ -223,18 +226,27 @@ class Elaborator:
 
     def _value(self, item: Item, scope: _Scope, behavioural: bool = False) -> _Val:
         if isinstance(item, KV):
-            raise InputError(f"unexpected '{item_text(item)}'", item.loc)
+            raise InputError(f"unexpected {_q(item_text(item))}", item.loc)
         if isinstance(item, Group):
-            raise InputError(f"'{item_text(item)}' is not a value", item.loc,
+            raise InputError(f"{_q(item_text(item))} is not a value", item.loc,
                              "write expressions in braces: {sqrt(2)*k}")
         if item.kind == "string":
-            raise InputError(f'"{item.text}" is not a value', item.loc,
+            raise InputError(f'{_q(item.text)} is not a value', item.loc,
                              "write a number or {expression}")
-        if item.kind == "word" and is_literal(item.text):
-            return _Raw(item.text, item.loc)
-        if item.kind == "word" and split_number(item.text) is not None \
-                and not any(op in item.text[1:] for op in "+-*/^"):
-            read_value(item.text, item.loc, None, PARAM)   # raises "not a number"
+        if item.kind == "word":
+            if is_literal(item.text):
+                return _Raw(item.text, item.loc)
+            check_ascii_digits(item.text, item.loc)
+            if not _NAME.match(item.text):
+                # A bare word is one value: a number or a parameter's name.  SPICE reads no
+                # number in '--1' or '1+1'; taking them as expressions would accept typos
+                # ('1+1' for '1e1') without a word.  Expressions are written in braces.
+                if split_number(item.text) is not None \
+                        and not any(op in item.text[1:] for op in "+-*/^"):
+                    read_value(item.text, item.loc, None, PARAM)   # "not a number: ..."
+                raise InputError(f"{_q(item.text)} is not a number or a parameter name",
+                                 item.loc, "write an expression in braces: "
+                                           f"{{{_clip(item.text)}}}")
         loc = item.loc if item.kind == "word" else Loc(item.loc.file, item.loc.line,
                                                         item.loc.col + 1)
         ex = parse_expr(item.text, loc, behavioural)
@@ -260,7 +272,7 @@ class Elaborator:
         name = scope.prefix + text
         if name.lower() in self.el_lower:
             first = self.el_lower[name.lower()]
-            raise InputError(f"element '{name}' is defined twice", card.name.loc,
+            raise InputError(f"element {_q(name)} is defined twice", card.name.loc,
                              f"first definition at {first.loc}")
         el = Element(name, comp.key, tuple(nodes), loc=card.loc,
                      letter=card.letter if card.letter != "X" else None)
@@ -291,7 +303,7 @@ class Elaborator:
         out = []
         for it in pos[:n]:
             if not isinstance(it, Word):
-                raise InputError(f"'{item_text(it)}' is not a node name", it.loc,
+                raise InputError(f"{_q(item_text(it))} is not a node name", it.loc,
                                  f"{card.name.text} needs {n} nodes first")
             out.append(self._node(it, scope))
         return out
@@ -299,8 +311,8 @@ class Elaborator:
     def _element(self, card: ElementCard, scope: _Scope) -> None:
         letter = card.letter
         if letter not in LETTERS:
-            raise InputError(f"unknown element letter '{card.name.text[0]}' in "
-                             f"'{card.name.text}'", card.name.loc,
+            raise InputError(f"unknown element letter {_q(card.name.text[0])} in "
+                             f"{_q(card.name.text)}", card.name.loc,
                              "elements: R L C V I D E G F H B, X for subcircuits and library "
                              "components (Xm1 n mass m=1)")
         pos, kvs = self._split(card.items)
@@ -346,7 +358,7 @@ class Elaborator:
         names = [n for n in positional if n] or [q.name for q in comp.params]
         if len(rest) > len(names):
             extra = rest[len(names)]
-            raise InputError(f"unexpected '{item_text(extra)}' on {card.name.text}", extra.loc,
+            raise InputError(f"unexpected {_q(item_text(extra))} on {card.name.text}", extra.loc,
                              "write further parameters as name=value" if comp.params else
                              f"{comp.key} takes no value here")
         for nm, it in zip(names, rest):
@@ -357,11 +369,11 @@ class Elaborator:
             given[prm.name] = it.loc
         for kv in kvs:
             if not isinstance(kv.key, Word) or kv.key.kind != "word":
-                raise InputError(f"'{item_text(kv.key)}' is not a parameter name", kv.loc)
+                raise InputError(f"{_q(item_text(kv.key))} is not a parameter name", kv.loc)
             prm = comp.param(kv.key.text)
             if prm is None:
                 known = [q.name for q in comp.params]
-                raise InputError(f"{comp.key} has no parameter '{kv.key.text}'", kv.key.loc,
+                raise InputError(f"{comp.key} has no parameter {_q(kv.key.text)}", kv.key.loc,
                                  _hint_close(kv.key.text, known,
                                              "parameters: " + (", ".join(known) or "none")))
             if prm.name in given:
@@ -378,7 +390,7 @@ class Elaborator:
             k = kv.key.name.low if isinstance(kv.key, Group) else kv.key.low
             ok = (k == key) if key else (k in comp_for)
             if not ok:
-                raise InputError(f"unexpected '{item_text(kv)}' on {card.name.text}", kv.loc,
+                raise InputError(f"unexpected {_q(item_text(kv))} on {card.name.text}", kv.loc,
                                  "write V={expression} or I={expression}" if key is None else
                                  "write VALUE={expression}")
             if found is not None:
@@ -392,7 +404,7 @@ class Elaborator:
         comp = self.reg.COMPONENTS[kind]
         nodes = self._nodes(card, pos, 2, scope, "n+ n-")
         if len(pos) > 2:
-            raise InputError(f"unexpected '{item_text(pos[2])}' on {card.name.text}", pos[2].loc)
+            raise InputError(f"unexpected {_q(item_text(pos[2]))} on {card.name.text}", pos[2].loc)
         val = found.value
         if not isinstance(val, Word) or val.kind == "string":
             raise InputError("the expression must be written in braces", val.loc,
@@ -409,13 +421,13 @@ class Elaborator:
                              f"write {card.name.text} a k DMOD and .model DMOD D(IS=1e-14)")
         mw = pos[2]
         if len(pos) > 3:
-            raise InputError(f"unexpected '{item_text(pos[3])}' on {card.name.text}", pos[3].loc)
+            raise InputError(f"unexpected {_q(item_text(pos[3]))} on {card.name.text}", pos[3].loc)
         if kvs:
-            raise InputError(f"unexpected '{item_text(kvs[0])}' on {card.name.text}", kvs[0].loc,
+            raise InputError(f"unexpected {_q(item_text(kvs[0]))} on {card.name.text}", kvs[0].loc,
                              "diode parameters go on the .model card")
         model = self.models.get(mw.low)
         if model is None:
-            raise InputError(f"no .model '{mw.text}'", mw.loc,
+            raise InputError(f"no .model {_q(mw.text)}", mw.loc,
                              _hint_close(mw.text, [m.name.text for m in self.models.values()],
                                          f"add .model {mw.text} D(IS=1e-14 N=1)"))
         typ = model.type.low
@@ -424,7 +436,7 @@ class Elaborator:
         elif typ == "dsw":
             comp = self.reg.COMPONENTS["sdiode"]
         else:
-            raise InputError(f"model '{model.name.text}' has type {model.type.text}, not a diode",
+            raise InputError(f"model {_q(model.name.text)} has type {model.type.text}, not a diode",
                              mw.loc, "D elements use .model NAME D(...) or DSW(...)")
         p = self._new_element(card, scope, comp, nodes, SPICE_LINE)
         p.model = mw
@@ -454,7 +466,7 @@ class Elaborator:
                                  card.loc, "write Xname nodes... subckt_or_component k=v ...")
             w = words[-1]
             keys = [c.keyword for c in self.reg.COMPONENTS.values() if c.keyword]
-            raise InputError(f"no subcircuit or library component named '{w.text}'", w.loc,
+            raise InputError(f"no subcircuit or library component named {_q(w.text)}", w.loc,
                              _hint_close(w.text, [s.name.text for s in scope.subckts.values()]
                                          + keys, "library components: " + " ".join(keys)))
         ref = pos[ref_i]
@@ -499,7 +511,7 @@ class Elaborator:
                   after: list[Union[Word, Group]], kvs: list[KV], sub: SubcktDef, ref: Word,
                   scope: _Scope) -> None:
         if after:
-            raise InputError(f"unexpected '{item_text(after[0])}' after subcircuit name "
+            raise InputError(f"unexpected {_q(item_text(after[0]))} after subcircuit name "
                              f"{sub.name.text}", after[0].loc, "write parameters as name=value")
         if sub.name.low in scope.stack:
             chain = [s for s in scope.stack[scope.stack.index(sub.name.low):]] + [sub.name.low]
@@ -518,14 +530,14 @@ class Elaborator:
         text = card.name.text
         full = scope.prefix + text
         if full.lower() in self.el_lower:
-            raise InputError(f"element '{full}' is defined twice", card.name.loc,
+            raise InputError(f"element {_q(full)} is defined twice", card.name.loc,
                              f"first definition at {self.el_lower[full.lower()].loc}")
         declared = {d.name.lower(): d for d in sub.params}
         inst: dict[str, Quantity] = {}
         for kv in kvs:
             if not isinstance(kv.key, Word) or kv.key.low not in declared:
                 keyname = item_text(kv.key)
-                raise InputError(f"subcircuit {sub.name.text} has no parameter '{keyname}'",
+                raise InputError(f"subcircuit {sub.name.text} has no parameter {_q(keyname)}",
                                  kv.key.loc, _hint_close(keyname, [d.name for d in sub.params],
                                                          "declared: " + (" ".join(
                                                              d.name for d in sub.params)
@@ -565,7 +577,7 @@ class Elaborator:
             for name, loc in p.refs:
                 el = self.el_lower.get(name.lower())
                 if el is None or el.kind == "__instance__":
-                    raise InputError(f"{p.el.name}: no element '{name}' to sense", loc,
+                    raise InputError(f"{p.el.name}: no element {_q(name)} to sense", loc,
                                      _hint_close(name, [e.name for e in self.circuit.elements
                                                         .values()],
                                                  "F and H sense the current of a voltage "
@@ -634,7 +646,7 @@ class Elaborator:
                 return scope.ports[low]
             full = (scope.prefix + name).lower()
             if full not in self.node_spelling:
-                raise InputError(f"no node '{name}'", loc,
+                raise InputError(f"no node {_q(name)}", loc,
                                  _hint_close(name, list(self.node_spelling.values()),
                                              "v() takes node names"))
             return full
@@ -644,7 +656,7 @@ class Elaborator:
         def f(name: str, loc: Loc) -> str:
             el = self.el_lower.get((scope.prefix + name).lower())
             if el is None or el.kind == "__instance__":
-                raise InputError(f"no element '{name}'", loc,
+                raise InputError(f"no element {_q(name)}", loc,
                                  _hint_close(name, [e.name for e in self.circuit.elements
                                                     .values()], "i() takes element names"))
             return el.name
@@ -663,7 +675,7 @@ class Elaborator:
             if prm is None:
                 known = [q.name.upper() for q in p.comp.params]
                 raise InputError(f"{card.type.text.upper()} model has no parameter "
-                                 f"'{kv.key.text}'", kv.key.loc,
+                                 f"{_q(kv.key.text)}", kv.key.loc,
                                  _hint_close(kv.key.text, known, "parameters: "
                                              + ", ".join(known)))
             if prm.name in seen:
@@ -735,7 +747,7 @@ class Elaborator:
                 i += 1
                 continue
             if isinstance(it, KV):
-                raise InputError(f"unexpected '{item_text(it)}' on {name}", it.loc,
+                raise InputError(f"unexpected {_q(item_text(it))} on {name}", it.loc,
                                  "waveforms: DC v, SIN(...), PULSE(...), PWL(...), EXP(...), "
                                  "TRI(...), CSV(file=... col=...)")
             if wave is None and dc is None:
@@ -743,7 +755,7 @@ class Elaborator:
                 wave = Waveform("dc", (dc,), dc=dc)
                 i += 1
                 continue
-            raise InputError(f"unexpected '{item_text(it)}' on {name}", it.loc,
+            raise InputError(f"unexpected {_q(item_text(it))} on {name}", it.loc,
                              "waveforms: DC v, SIN(...), PULSE(...), PWL(...), EXP(...), "
                              "TRI(...), CSV(file=... col=...)")
         if wave is None:
@@ -767,10 +779,10 @@ class Elaborator:
         args = [a for a in g.args if not isinstance(a, KV)]
         bad = [a for a in g.args if isinstance(a, KV) and kind != "pwl"]
         if bad:
-            raise InputError(f"unexpected '{item_text(bad[0])}' in {g.name.text}(...)",
+            raise InputError(f"unexpected {_q(item_text(bad[0]))} in {g.name.text}(...)",
                              bad[0].loc)
         if kvs and kind != "pwl":
-            raise InputError(f"unexpected '{item_text(kvs[0])}' after {g.name.text}(...)",
+            raise InputError(f"unexpected {_q(item_text(kvs[0]))} after {g.name.text}(...)",
                              kvs[0].loc)
 
         def val(k: int, u: Unit | None, what: str) -> float:
@@ -870,7 +882,7 @@ class Elaborator:
             for kv in kvs:
                 key = kv.key.low if isinstance(kv.key, Word) else ""
                 if key not in ("r", "td"):
-                    raise InputError(f"unexpected '{item_text(kv)}' in PWL", kv.loc,
+                    raise InputError(f"unexpected {_q(item_text(kv))} in PWL", kv.loc,
                                      "PWL takes r=time (repeat) and td=delay")
                 v = self._final_at(self._value(kv.value, scope), _S, ctx, key, kv.value.loc)
                 if key == "r":
@@ -889,22 +901,22 @@ class Elaborator:
                                  rkv.value.loc)
             t = np.array(ts, dtype=float) + td
             return Waveform("pwl", (), t=t, y=np.array(ys, dtype=float), repeat=repeat)
-        raise InputError(f"unknown waveform '{g.name.text}'", g.loc,
+        raise InputError(f"unknown waveform {_q(g.name.text)}", g.loc,
                          _hint_close(kind, ["SIN", "PULSE", "PWL", "EXP", "TRI", "CSV"],
                                      "waveforms: DC, SIN, PULSE, PWL, EXP, TRI, CSV"))
 
     def _csv(self, g: Group, kvs: list[KV], scope: _Scope, su: Unit | None,
              name: str) -> Waveform:
         if kvs:
-            raise InputError(f"unexpected '{item_text(kvs[0])}' after CSV(...)", kvs[0].loc)
+            raise InputError(f"unexpected {_q(item_text(kvs[0]))} after CSV(...)", kvs[0].loc)
         opts: dict[str, KV] = {}
         for a in g.args:
             if not isinstance(a, KV) or not isinstance(a.key, Word):
-                raise InputError(f"CSV takes key=value settings, not '{item_text(a)}'", a.loc,
+                raise InputError(f"CSV takes key=value settings, not {_q(item_text(a))}", a.loc,
                                  "write CSV(file=data.csv col=force)")
             k = a.key.low
             if k not in ("file", "col", "time", "scale", "deriv"):
-                raise InputError(f"unknown CSV setting '{a.key.text}'", a.key.loc,
+                raise InputError(f"unknown CSV setting {_q(a.key.text)}", a.key.loc,
                                  _hint_close(k, ["file", "col", "time", "scale", "deriv"],
                                              "settings: file col time scale deriv"))
             if k in opts:
@@ -946,7 +958,7 @@ class Elaborator:
         out = []
         for it in c.items:
             if not isinstance(it, Word):
-                raise InputError(f"unexpected '{item_text(it)}' in .{c.name}", it.loc)
+                raise InputError(f"unexpected {_q(item_text(it))} in .{c.name}", it.loc)
             out.append(it)
         return out
 
@@ -989,7 +1001,7 @@ class Elaborator:
 
     def _op(self, c: DotCard, env: Mapping[str, Quantity]) -> None:
         if c.items:
-            raise InputError(f"unexpected '{item_text(c.items[0])}' after .op", c.items[0].loc)
+            raise InputError(f"unexpected {_q(item_text(c.items[0]))} after .op", c.items[0].loc)
         if any(a.kind == "op" for a in self.circuit.analyses):
             raise InputError("only one .op is allowed", c.loc)
         self.circuit.analyses.append(Analysis("op", {}, c.loc))
@@ -1001,7 +1013,7 @@ class Elaborator:
                              "write .dc V1 0 5 0.1")
         el = self.el_lower.get(words[0].low)
         if el is None or el.waveform is None:
-            raise InputError(f".dc: no source '{words[0].text}'", words[0].loc,
+            raise InputError(f".dc: no source {_q(words[0].text)}", words[0].loc,
                              _hint_close(words[0].text, [e.name for e in
                                                           self.circuit.elements.values()
                                                           if e.waveform is not None],
@@ -1029,13 +1041,13 @@ class Elaborator:
                 if it.low in KNOWN_OPTIONS or it.low in periodic:
                     raise InputError(f"option {it.text} needs a value", it.loc,
                                      f"write .options {it.low}=...")
-                warnings.warn(InputWarning(f"unknown option '{it.text}' kept", it.loc),
+                warnings.warn(InputWarning(f"unknown option {_q(it.text)} kept", it.loc),
                               stacklevel=2)
                 self.circuit.options[it.low] = True
                 continue
             if not isinstance(it, KV) or not isinstance(it.key, Word) \
                     or not isinstance(it.value, Word):
-                raise InputError(f"unexpected '{item_text(it)}' in .options", it.loc,
+                raise InputError(f"unexpected {_q(item_text(it))} in .options", it.loc,
                                  "write .options name=value")
             key = it.key.low
             if key == "method":
@@ -1077,7 +1089,7 @@ class Elaborator:
                     raise InputError(f"option {key} = {fmt(v)} must be > 0", it.value.loc)
                 self.circuit.options[key] = v
                 continue
-            warnings.warn(InputWarning(f"unknown option '{it.key.text}' kept", it.key.loc),
+            warnings.warn(InputWarning(f"unknown option {_q(it.key.text)} kept", it.key.loc),
                           stacklevel=2)
             if it.value.kind == "word" and not is_literal(it.value.text) \
                     and it.value.low not in env:
@@ -1087,11 +1099,11 @@ class Elaborator:
 
     def _lookup_node(self, w: Word) -> str:
         if w.kind != "word":
-            raise InputError(f"'{w.text}' is not a node name", w.loc)
+            raise InputError(f"{_q(w.text)} is not a node name", w.loc)
         if w.low in ("0", "gnd"):
             return GROUND
         if w.low not in self.node_spelling:
-            raise InputError(f"no node '{w.text}'", w.loc,
+            raise InputError(f"no node {_q(w.text)}", w.loc,
                              _hint_close(w.text, list(self.node_spelling.values()),
                                          "nodes are the names on element lines"))
         return w.low
@@ -1099,7 +1111,7 @@ class Elaborator:
     def _lookup_element(self, w: Word) -> Element:
         el = self.el_lower.get(w.low) if w.kind == "word" else None
         if el is None or el.kind == "__instance__":
-            raise InputError(f"no element '{w.text}'", w.loc,
+            raise InputError(f"no element {_q(w.text)}", w.loc,
                              _hint_close(w.text, [e.name for e in self.circuit.elements
                                                   .values()], "elements are named on their "
                                                               "lines (R1, Xm1, X1.R2)"))
@@ -1107,10 +1119,10 @@ class Elaborator:
 
     def _probe(self, it: Item) -> str:
         if isinstance(it, Word):
-            raise InputError(f"'{it.text}' is not a probe", it.loc,
+            raise InputError(f"{_q(it.text)} is not a probe", it.loc,
                              "write v(node), i(element), vel(node), w(node), F(element)...")
         if isinstance(it, KV):
-            raise InputError(f"unexpected '{item_text(it)}'", it.loc)
+            raise InputError(f"unexpected {_q(item_text(it))}", it.loc)
         f = it.name.low
         if f not in PROBE_FUNCS and len(it.args) == 1 and isinstance(it.args[0], Word):
             el = self.el_lower.get(it.args[0].low)
@@ -1125,7 +1137,7 @@ class Elaborator:
         args = it.args
         nmax = 2 if f == "v" else 1
         if not (1 <= len(args) <= nmax) or not all(isinstance(a, Word) for a in args):
-            raise InputError(f"bad probe '{item_text(it)}'", it.loc,
+            raise InputError(f"bad probe {_q(item_text(it))}", it.loc,
                              f"write {f}(node)" if PROBE_FUNCS[f] == "node" else
                              f"write {f}(element)")
         if PROBE_FUNCS[f] == "node":
@@ -1135,7 +1147,7 @@ class Elaborator:
             for a, n in zip(args, names):
                 d = self.circuit.node_domains.get(n)
                 if want and n != GROUND and d != want:
-                    raise InputError(f"{f}({a.text}): node '{n}' is {d}, not {want}",  # type: ignore
+                    raise InputError(f"{f}({a.text}): node {_q(n)} is {d}, not {want}",  # type: ignore
                                      a.loc, "v(node) reads any node; vel/pos are translational,"
                                             " w/ang rotational")
             return f"{f}({','.join(names)})"
@@ -1177,7 +1189,7 @@ class Elaborator:
                       self._expr_element(_Scope("", {}, {}, {})))
             return it.text.strip()
         if not isinstance(it, Group):
-            raise InputError(f"'{item_text(it)}' is not a probe", it.loc,
+            raise InputError(f"{_q(item_text(it))} is not a probe", it.loc,
                              "write v(out), F(Xk1) or par('v(a)*i(R1)')")
         return self._probe(it)
 
@@ -1204,7 +1216,7 @@ class Elaborator:
             if not isinstance(it, KV) or not isinstance(it.key, Group) \
                     or it.key.name.low not in ("v", "vel", "w") or len(it.key.args) != 1 \
                     or not isinstance(it.key.args[0], Word):
-                raise InputError(f"bad initial condition '{item_text(it)}'", it.loc,
+                raise InputError(f"bad initial condition {_q(item_text(it))}", it.loc,
                                  "write .ic v(node)=value")
             node = self._lookup_node(it.key.args[0])
             if node == GROUND:
@@ -1226,9 +1238,9 @@ class Elaborator:
 
             name, kv = items[1], items[2]
             if any(m.name.lower() == name.low for m in self.circuit.measures):
-                raise InputError(f"measurement '{name.text}' is defined twice", name.loc)
+                raise InputError(f"measurement {_q(name.text)} is defined twice", name.loc)
             if len(items) > 3:
-                raise InputError(f"unexpected '{item_text(items[3])}' after PARAM=",
+                raise InputError(f"unexpected {_q(item_text(items[3]))} after PARAM=",
                                  items[3].loc, "write .meas tran NAME PARAM='pdc/pin'")
             val = kv.value
             if isinstance(val, Word) and val.kind == "string":
@@ -1251,11 +1263,11 @@ class Elaborator:
         if fn == "integral":
             fn = "integ"
         if fn not in MEAS_FUNCS:
-            raise InputError(f"unknown .meas function '{func.text}'", func.loc,
+            raise InputError(f"unknown .meas function {_q(func.text)}", func.loc,
                              _hint_close(fn, sorted(MEAS_FUNCS), "functions: "
                                          + " ".join(sorted(MEAS_FUNCS))))
         if any(m.name.lower() == name.low for m in self.circuit.measures):
-            raise InputError(f"measurement '{name.text}' is defined twice", name.loc)
+            raise InputError(f"measurement {_q(name.text)} is defined twice", name.loc)
         m = Measure(name.text, fn, loc=c.loc)
         rest = items[3:]
         if not rest:
@@ -1296,7 +1308,7 @@ class Elaborator:
                 continue
             if not isinstance(it, KV) or not isinstance(it.key, Word) or \
                     it.key.low not in allowed:
-                raise InputError(f"unexpected '{item_text(it)}' in .meas {fn}", it.loc,
+                raise InputError(f"unexpected {_q(item_text(it))} in .meas {fn}", it.loc,
                                  "settings: " + " ".join(f"{a.upper()}=" for a in sorted(allowed)))
             k = it.key.low
             if k in ("rise", "fall", "cross"):
@@ -1334,25 +1346,25 @@ def read_csv(path: Path, col: str, time_col: str | None, loc_file: Loc, loc_col:
     and name the CSV file and row: missing file, unknown column, non-numeric or missing cell,
     time not strictly increasing, fewer than two rows."""
     if not path.is_file():
-        raise InputError(f"CSV file '{path}' not found", loc_file,
+        raise InputError(f"CSV file {_qpath(path)} not found", loc_file,
                          "the path is relative to the netlist file")
     try:
         raw = path.read_text(encoding="utf-8-sig", errors="replace")
     except OSError as e:
-        raise InputError(f"cannot read CSV file '{path}': {e.strerror or e}", loc_file) from None
+        raise InputError(f"cannot read CSV file {_qpath(path)}: {e.strerror or e}", loc_file) from None
     rows = list(csv.reader(raw.splitlines()))
     k = 0
     while k < len(rows) and not any(c.strip() for c in rows[k]):
         k += 1
     if k >= len(rows):
-        raise InputError(f"CSV file '{path}' is empty", loc_file)
+        raise InputError(f"CSV file {_qpath(path)} is empty", loc_file)
     header = [h.strip() for h in rows[k]]
     lower = [h.lower() for h in header]
 
     def find(name: str, at: Loc) -> int:
         if name.lower() in lower:
             return lower.index(name.lower())
-        raise InputError(f"CSV file '{path}' has no column '{name}'", at,
+        raise InputError(f"CSV file {_qpath(path)} has no column {_q(name)}", at,
                          _hint_close(name, header, "columns: " + ", ".join(header)))
 
     ci = find(col, loc_col)
@@ -1361,7 +1373,7 @@ def read_csv(path: Path, col: str, time_col: str | None, loc_file: Loc, loc_col:
     else:
         ti = next((lower.index(n) for n in ("time", "t") if n in lower), 0)
     if ti == ci:
-        raise InputError(f"CSV column '{header[ci]}' is used for both time and data",
+        raise InputError(f"CSV column {_q(header[ci])} is used for both time and data",
                          loc_col, "name the time column with time=NAME")
     ts: list[float] = []
     ys: list[float] = []
@@ -1372,16 +1384,21 @@ def read_csv(path: Path, col: str, time_col: str | None, loc_file: Loc, loc_col:
             continue
         for idx, out in ((ti, ts), (ci, ys)):
             cell = row[idx].strip() if idx < len(row) else ""
-            where = f"{path.name} line {lineno}, column '{header[idx]}'"
+            where = f"{path.name} line {lineno}, column {_q(header[idx])}"
             if not cell:
                 raise InputError(f"missing value in {where}", loc_data,
                                  "every row needs a number in each column used")
             try:
                 v = float(cell)
             except ValueError:
-                raise InputError(f"'{cell}' is not a number ({where})", loc_data) from None
+                raise InputError(f"{_q(cell)} is not a number ({where})", loc_data) from None
+            if not _CELL.match(cell) and math.isfinite(v):
+                # float() also reads '１.5', '1_000' and ' 1 ': not numbers in a data file
+                raise InputError(f"{_q(cell)} is not a number ({where})", loc_data,
+                                 "write numbers with the digits 0-9, '.', and e for the "
+                                 "exponent")
             if not math.isfinite(v):
-                raise InputError(f"'{cell}' is not a finite number ({where})", loc_data,
+                raise InputError(f"{_q(cell)} is not a finite number ({where})", loc_data,
                                  "fill the gap in the data")
             out.append(v)
         if len(ts) > 1 and ts[-1] <= ts[-2]:
@@ -1389,7 +1406,7 @@ def read_csv(path: Path, col: str, time_col: str | None, loc_file: Loc, loc_col:
                              f"{fmt(ts[-1])} after {fmt(ts[-2])}", loc_data,
                              "times must be strictly increasing")
     if len(ts) < 2:
-        raise InputError(f"CSV file '{path}' needs at least two data rows", loc_file)
+        raise InputError(f"CSV file {_qpath(path)} needs at least two data rows", loc_file)
     return np.array(ts), np.array(ys), header[ti], str(path.resolve())
 
 

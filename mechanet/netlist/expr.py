@@ -33,7 +33,8 @@ from typing import Any, Callable, Iterable, Mapping, Protocol, Union
 
 from ..errors import InputError, Loc
 from ..units import DIMLESS, Dim
-from .values import PARAM, Quantity, _unit_name, read_value
+from .quoting import q as _q
+from .values import PARAM, Quantity, _unit_name, check_ascii_digits, read_value
 
 MAX_DEPTH = 100
 
@@ -113,7 +114,7 @@ _TOKEN = re.compile(r"""
   | (?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?[A-Za-z\u00b5]*)
   | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
   | (?P<op>\*\*|[-+*/^(),])
-""", re.VERBOSE)
+""", re.VERBOSE | re.ASCII)
 
 FUNCS: dict[str, tuple[tuple[int, ...], Callable[..., float]]] = {
     "sqrt": ((1,), math.sqrt), "exp": ((1,), math.exp), "log": ((1,), math.log),
@@ -141,7 +142,8 @@ class _Parser:
         while pos < len(text):
             m = _TOKEN.match(text, pos)
             if not m:
-                raise InputError(f"unexpected character '{text[pos]}' in expression",
+                check_ascii_digits(text, loc)       # a fullwidth digit gets its own message
+                raise InputError(f"unexpected character {_q(text[pos])} in expression",
                                  _at(loc, pos), "expressions use numbers, names, + - * / ^ "
                                  "and functions such as sqrt(x)")
             kind = m.lastgroup or ""
@@ -185,8 +187,8 @@ class _Parser:
     def expect(self, op: str) -> None:
         if not self.accept(op):
             t = self.peek()
-            got = f"'{t[1]}'" if t else "the end of the expression"
-            raise self.err(f"expected '{op}' but found {got}")
+            got = f"{_q(t[1])}" if t else "the end of the expression"
+            raise self.err(f"expected {_q(op)} but found {got}")
 
     # grammar
     def parse(self) -> Node:
@@ -195,7 +197,7 @@ class _Parser:
         node = self.expr()
         t = self.peek()
         if t is not None:
-            raise self.err(f"unexpected '{t[1]}' in expression", t[2],
+            raise self.err(f"unexpected {_q(t[1])} in expression", t[2],
                            "is an operator missing between two values?")
         return node
 
@@ -268,8 +270,8 @@ class _Parser:
                 low = text.lower()
                 if low not in FUNCS:
                     close = difflib.get_close_matches(low, list(FUNCS), 1)
-                    raise self.err(f"unknown function '{text}'", pos,
-                                   f"did you mean '{close[0]}'?" if close else
+                    raise self.err(f"unknown function {_q(text)}", pos,
+                                   f"did you mean {_q(close[0])}?" if close else
                                    "functions: " + " ".join(sorted(FUNCS)))
                 self.i += 1
                 args: list[Node] = []
@@ -290,7 +292,7 @@ class _Parser:
             node = self.expr()
             self.expect(")")
             return node
-        raise self.err(f"unexpected '{text}' where a value was expected", pos)
+        raise self.err(f"unexpected {_q(text)} where a value was expected", pos)
 
     def probe(self, func: str, pos: int, inner: str, start: int) -> Probe:
         """``v(...)``/``i(...)``: the raw names between the parentheses."""
@@ -334,11 +336,18 @@ def names(node: Node) -> set[str]:
     return out
 
 
+class UndefinedName(InputError):
+    """An expression names a parameter that is not defined; ``name`` is the name as written."""
+
+    def __init__(self, name: str, loc: Loc, hint: str):
+        super().__init__(f"undefined parameter {_q(name)}", loc, hint)
+        self.name = name
+
+
 def _undefined(name: str, pos: int, loc: Loc, env: Iterable[str]) -> InputError:
     close = difflib.get_close_matches(name.lower(), list(env), 1)
-    return InputError(f"undefined parameter '{name}'", _at(loc, pos),
-                      f"did you mean '{close[0]}'?" if close else
-                      "define it with .param name=value")
+    return UndefinedName(name, _at(loc, pos), f"did you mean {_q(close[0])}?" if close else
+                         "define it with .param name=value")
 
 
 def _dim_mul(a: Dim | None, b: Dim | None, sign: int = 1) -> Dim | None:
@@ -401,7 +410,7 @@ def evaluate(expr: Expr, env: Mapping[str, Quantity]) -> Quantity:
                                          "integer power", _at(loc, n.pos))
                 return Quantity(_ok(v, n.pos, loc), dim)
             except (ValueError, OverflowError, ZeroDivisionError):
-                raise InputError(f"'{n.op}' is undefined or out of range here",
+                raise InputError(f"{_q(n.op)} is undefined or out of range here",
                                  _at(loc, n.pos)) from None
         assert isinstance(n, Call)
         args = [ev(a) for a in n.args]
@@ -429,6 +438,28 @@ def _ok(v: float, pos: int, loc: Loc) -> float:
 
 
 # ------------------------------------------------------------------ dependency-ordered .param
+
+#: A definition of ``pi`` or ``e`` this close (relative) to the constant is the constant written
+#: out: ``.param pi=3.14159265`` (nine digits, 1.1e-9 off) is what SPICE decks carry, since
+#: ngspice predefines no ``pi`` for ``.param``.
+CONSTANT_RTOL = 2e-9
+
+
+def _check_constant(d: "ParamDef", value: float) -> None:
+    """Warn when a ``.param`` redefines ``pi`` or ``e`` with another value.  The definition is
+    used (as in SPICE, where the deck's own ``pi`` is the only one) in every expression of its
+    scope; the warning says so, and what the constant would have been."""
+    const = CONSTANTS[d.name.lower()]
+    if math.isclose(value, const, rel_tol=CONSTANT_RTOL, abs_tol=0.0):
+        return
+    import warnings
+
+    from ..errors import InputWarning
+
+    warnings.warn(InputWarning(
+        f"parameter {_q(d.name)} = {value!r} redefines the constant {d.name.lower()} = "
+        f"{const!r}: expressions in its scope use {value!r}", d.loc), stacklevel=3)
+
 
 @dataclass
 class ParamDef:
@@ -473,14 +504,13 @@ def resolve(defs: list[ParamDef], base: Mapping[str, Quantity]) -> dict[str, Qua
         known = set(env) | set(by_name)
         try:
             env[name] = evaluate(d.expr, env)
-        except InputError as e:
-            if e.message.startswith("undefined parameter"):
-                # re-raise with suggestions that include every defined name
-                bad = e.message.split("'")[1]
-                close = difflib.get_close_matches(bad.lower(), sorted(known), 1)
-                raise InputError(e.message, e.loc, f"did you mean '{close[0]}'?" if close
-                                 else "define it with .param name=value") from None
-            raise
+        except UndefinedName as e:
+            # re-raise with suggestions that include every defined name
+            close = difflib.get_close_matches(e.name.lower(), sorted(known), 1)
+            raise UndefinedName(e.name, e.loc, f"did you mean {_q(close[0])}?" if close
+                                else "define it with .param name=value") from None
+        if name in CONSTANTS:
+            _check_constant(d, env[name].value)
         done.add(name)
 
     for d in defs:
@@ -562,7 +592,7 @@ def to_sympy(text_or_ast: str | Expr, resolver: SympyResolver, loc: Loc | None =
                 return sp.pi
             if low == "e":
                 return sp.E
-            raise InputError(f"undefined name '{n.name}' in behavioural expression",
+            raise InputError(f"undefined name {_q(n.name)} in behavioural expression",
                              expr.at(n.pos), "use v(node), i(element), time or numbers")
         if isinstance(n, Probe):
             if n.func == "v":

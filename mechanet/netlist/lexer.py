@@ -12,6 +12,8 @@ Rules (SPICE):
 * Tokens: ``(``, ``)``, ``=`` and ``,`` are tokens of their own; ``{expr}`` (nested braces
   allowed) and ``'expr'`` are single tokens of kind ``expr``; ``"text"`` is a single token of
   kind ``string``; anything else up to a blank or one of those characters is a ``word``.
+* A UTF-8 byte-order mark at the start of the text is dropped (columns count from the
+  character after it).
 * Every token keeps its file, line and column (:class:`mechanet.errors.Loc`) and its original
   spelling; ``Token.low`` is the lower-case spelling used for case-insensitive comparison.
 """
@@ -22,6 +24,7 @@ from dataclasses import dataclass, field
 from ..errors import InputError, Loc
 
 PUNCT = "()=,"
+BOM = "\ufeff"
 
 
 @dataclass(frozen=True)
@@ -136,7 +139,9 @@ def split_lines(text: str, file: str, title: bool = True) -> tuple[str | None, l
     """
     lines: list[Line] = []
     deck_title: str | None = None
-    physical = text.splitlines()
+    # a byte-order mark is an encoding artefact, not text: left in, it would become part of
+    # the title or of the first card of an included file ('\ufeff.subckt')
+    physical = text.removeprefix(BOM).splitlines()
     start = 0
     if title:
         deck_title = physical[0].strip() if physical else ""

@@ -21,6 +21,7 @@ Items on a line: a :class:`Word` (word, ``{expr}``/``'expr'`` or ``"string"``), 
 """
 from __future__ import annotations
 
+import codecs
 import difflib
 import os
 import re
@@ -32,6 +33,7 @@ from ..errors import InputError, Loc
 from ..units import parse_unit
 from .expr import Expr, Num, ParamDef, parse_expr
 from .lexer import Line, Token, span_text, split_lines
+from .quoting import q as _q, qpath as _qpath
 from .values import PARAM, read_value, split_number
 
 MAX_INCLUDE_DEPTH = 32
@@ -190,7 +192,7 @@ def _item(tokens: list[Token], i: int, depth: int) -> tuple[Union[Word, Group], 
     if t.kind == "(":
         raise InputError("unexpected '('", t.loc, "a '(' follows a name, as in SIN(0 1 50)")
     if t.kind in (")", "=", ","):  # pragma: no cover - callers filter these
-        raise InputError(f"unexpected '{t.text}'", t.loc)
+        raise InputError(f"unexpected {_q(t.text)}", t.loc)
     w = _word(t)
     if t.kind == "word" and i + 1 < len(tokens) and tokens[i + 1].kind == "(":
         if depth >= MAX_GROUP_DEPTH:
@@ -250,11 +252,11 @@ def parse_param_defs(tokens: list[Token], what: str = ".param") -> list[ParamDef
     while i < n:
         t = tokens[i]
         if t.kind != "word" or not _IDENT.match(t.text):
-            raise InputError(f"expected a parameter name in {what}, found '{t.text}'", t.loc,
+            raise InputError(f"expected a parameter name in {what}, found {_q(t.text)}", t.loc,
                              "write name=value (names are letters, digits and _)")
         if i + 1 >= n or tokens[i + 1].kind != "=":
             at = tokens[i + 1].loc if i + 1 < n else Loc(t.loc.file, t.loc.line, t.end)
-            raise InputError(f"expected '=' after parameter name '{t.text}'", at,
+            raise InputError(f"expected '=' after parameter name {_q(t.text)}", at,
                              "write name=value")
         j = i + 2
         depth = 0
@@ -270,7 +272,7 @@ def parse_param_defs(tokens: list[Token], what: str = ".param") -> list[ParamDef
             j += 1
         if j == i + 2:
             at = tokens[i + 1]
-            raise InputError(f"missing value for parameter '{t.text}'",
+            raise InputError(f"missing value for parameter {_q(t.text)}",
                              Loc(at.loc.file, at.loc.line, at.end), "write name=value")
         defs.append(ParamDef(t.text, value_expr(tokens[i + 2:j]), t.loc))
         i = j
@@ -297,7 +299,7 @@ class _Reader:
             first = toks[0]
             target = subckts[-1].body if subckts else out
             if first.kind != "word":
-                raise InputError(f"a line cannot start with '{first.text}'", first.loc,
+                raise InputError(f"a line cannot start with {_q(first.text)}", first.loc,
                                  "lines start with an element name (R1, Xm1...) or a "
                                  "dot card (.tran...)")
             if not first.text.startswith("."):
@@ -305,7 +307,7 @@ class _Reader:
                     target.append(ElementCard(_word(first), first.text[0].upper(),
                                               parse_items(toks[1:]), first.loc))
                     continue
-                raise InputError(f"'{first.text}' is not an element name", first.loc,
+                raise InputError(f"{_q(first.text)} is not an element name", first.loc,
                                  "element names start with their letter: R1, C2, Xm1...")
             card = first.low[1:]
             card = ALIASES.get(card, card)
@@ -355,11 +357,11 @@ class _Reader:
             elif card in CONTROL_CARDS:
                 target.append(DotCard(card, parse_items(rest), first.loc))
             elif card in UNSUPPORTED:
-                raise InputError(f"'{first.text}' is not supported", first.loc,
+                raise InputError(f"{_q(first.text)} is not supported", first.loc,
                                  UNSUPPORTED[card])
             else:
                 close = difflib.get_close_matches(card, KNOWN_CARDS, 1)
-                raise InputError(f"unknown dot card '{first.text}'", first.loc,
+                raise InputError(f"unknown dot card {_q(first.text)}", first.loc,
                                  f"did you mean '.{close[0]}'?" if close else
                                  "known cards: " + " ".join("." + c for c in KNOWN_CARDS))
         return False
@@ -378,13 +380,13 @@ class _Reader:
             if t.kind == "word" and i + 1 < len(rest) and rest[i + 1].kind == "=":
                 break
             if t.kind != "word":
-                raise InputError(f"unexpected '{t.text}' in .subckt ports", t.loc,
+                raise InputError(f"unexpected {_q(t.text)} in .subckt ports", t.loc,
                                  "write .subckt NAME port1 port2 ... params: k=v")
             if t.text == "0":
                 raise InputError("node 0 cannot be a subcircuit port", t.loc,
                                  "node 0 is global; use it directly inside the subcircuit")
             if any(p.low == t.low for p in ports):
-                raise InputError(f"port '{t.text}' is listed twice", t.loc)
+                raise InputError(f"port {_q(t.text)} is listed twice", t.loc)
             ports.append(_word(t))
             i += 1
         params = parse_param_defs(rest[i:], ".subckt") if i < len(rest) else []
@@ -423,7 +425,7 @@ class _Reader:
         except (OSError, RuntimeError):
             resolved = str(path)
         if resolved in self.stack:
-            raise InputError(f"'{path}' includes itself (through "
+            raise InputError(f"{_qpath(path)} includes itself (through "
                              + " -> ".join(Path(p).name for p in self.stack + [resolved]) + ")",
                              at, "remove the circular .include/.lib")
         if len(self.stack) >= MAX_INCLUDE_DEPTH:
@@ -467,11 +469,11 @@ def _lib_section(lines: list[Line], section: Token, path: Path) -> list[Line]:
                     if line2.tokens[0].low == ".lib" and len(line2.tokens) == 2:
                         break
                     body.append(line2)
-                raise InputError(f"library section '{toks[1].text}' has no .endl",
+                raise InputError(f"library section {_q(toks[1].text)} has no .endl",
                                  toks[0].loc, "end the section with .endl")
     close = difflib.get_close_matches(section.low, [f.lower() for f in found], 1)
-    raise InputError(f"no section '{section.text}' in library '{path}'", section.loc,
-                     f"did you mean '{close[0]}'?" if close else
+    raise InputError(f"no section {_q(section.text)} in library {_qpath(path)}", section.loc,
+                     f"did you mean {_q(close[0])}?" if close else
                      ("sections: " + ", ".join(found)) if found else
                      "the library file has no '.lib section' lines")
 
@@ -480,12 +482,15 @@ def _read_text(path: Path, at: Loc | None) -> str:
     try:
         data = path.read_bytes()
     except FileNotFoundError:
-        raise InputError(f"file '{path}' not found", at,
+        raise InputError(f"file {_qpath(path)} not found", at,
                          "paths are relative to the file that names them") from None
     except IsADirectoryError:
-        raise InputError(f"'{path}' is a directory, not a file", at) from None
+        raise InputError(f"{_qpath(path)} is a directory, not a file", at) from None
     except OSError as e:
-        raise InputError(f"cannot read '{path}': {e.strerror or e}", at) from None
+        raise InputError(f"cannot read {_qpath(path)}: {e.strerror or e}", at) from None
+    # the BOM goes before decoding: a file that is not valid UTF-8 after it would otherwise
+    # keep it as three latin-1 characters
+    data = data.removeprefix(codecs.BOM_UTF8)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:

@@ -37,10 +37,12 @@ from __future__ import annotations
 
 import math
 import re
+import unicodedata
 from dataclasses import dataclass
 
 from ..errors import InputError, Loc
 from ..units import BASE_UNITS, DIMLESS, Dim, Unit, format_dim, parse_unit
+from .quoting import q as _q
 
 SPICE_SUFFIXES: dict[str, float] = {
     "f": 1e-15, "p": 1e-12, "n": 1e-9, "u": 1e-6, "\u00b5": 1e-6, "m": 1e-3, "k": 1e3,
@@ -55,7 +57,9 @@ X_LINE = "xline"          # library components
 PARAM = "param"           # .param and numbers inside expressions
 CONTROL = "control"       # .tran .dc .options .ic .meas
 
-_NUMBER = re.compile(r"([+-]?(?:\d+\.?\d*|\.\d+))(?:[eE]([+-]?\d+))?")
+# ASCII digits only: Python's \d (and float()) also take fullwidth and other scripts' digits,
+# which would make '１k' a kilo-ohm
+_NUMBER = re.compile(r"([+-]?(?:\d+\.?\d*|\.\d+))(?:[eE]([+-]?\d+))?", re.ASCII)
 _ALWAYS_AMBIGUOUS = {"g", "F"}
 _CONTEXT_AMBIGUOUS = {"m", "t"}
 
@@ -93,6 +97,27 @@ def fmt(x: float) -> str:
         mant, exp = s.split("e")
         s = f"{mant}e{int(exp)}"
     return s
+
+
+def non_ascii_digit(text: str) -> int | None:
+    """Index of the first digit in ``text`` that is not one of ASCII 0-9 (fullwidth ``１``,
+    Arabic-Indic ``٣``, superscript ``²``...), or None."""
+    if text.isascii():
+        return None
+    return next((i for i, ch in enumerate(text) if ch.isdigit() and not ch.isascii()), None)
+
+
+def check_ascii_digits(text: str, loc: Loc | None) -> None:
+    """Raise InputError at the first non-ASCII digit of ``text`` (whose first character is at
+    ``loc``): such digits are not numbers in a netlist, whatever Python's float() accepts."""
+    i = non_ascii_digit(text)
+    if i is None:
+        return
+    ch = text[i]
+    at = Loc(loc.file, loc.line, loc.col + i) if loc is not None else None
+    name = unicodedata.name(ch, f"U+{ord(ch):04X}")
+    raise InputError(f"{_q(ch)} (U+{ord(ch):04X} {name}) in {_q(text)} is not an ASCII digit",
+                     at, "write numbers with the digits 0-9")
 
 
 def split_number(text: str) -> tuple[float, str] | None:
@@ -148,18 +173,19 @@ def read_value(text: str, loc: Loc | None, context_unit: Unit | None = None,
     of the parameter it sets (None when unknown); context: one of ``SPICE_LINE``, ``X_LINE``,
     ``PARAM``, ``CONTROL``; name: the parameter's name for messages.
     """
+    check_ascii_digits(text, loc)
     split = split_number(text)
     if split is None:
-        raise InputError(f"'{text}' is not a number", loc,
+        raise InputError(f"{_q(text)} is not a number", loc,
                          "write a number such as 1e-3, 2.5k or 20kg, or {expression}")
     num, tail = split
     if not math.isfinite(num):
-        raise InputError(f"'{text}' is out of range", loc, "write a finite number")
+        raise InputError(f"{_q(text)} is out of range", loc, "write a finite number")
     scale_unit = context_unit.scale if context_unit is not None else 1.0
     if not tail:
         return Quantity(_finite(num * scale_unit, text, loc), None, text)
     if not (tail[0].isalpha() or tail[0] == "\u00b5"):
-        raise InputError(f"'{text}' is not a number: unexpected '{tail}' after {fmt(num)}", loc,
+        raise InputError(f"{_q(text)} is not a number: unexpected {_q(tail)} after {fmt(num)}", loc,
                          "write a number such as 1e-3, 2.5k or 20kg, or {expression}")
     s_scale, suffix = spice_suffix(tail)
     spice_val = _finite(scaled(text, s_scale * scale_unit), text, loc)
@@ -168,7 +194,7 @@ def read_value(text: str, loc: Loc | None, context_unit: Unit | None = None,
     if u is None:
         if context == X_LINE and tail.lower() != suffix.lower():
             want = f" (expected a unit of {context_unit.text})" if context_unit else ""
-            raise InputError(f"'{tail}' in '{text}' is not a unit{want}", loc,
+            raise InputError(f"{_q(tail)} in {_q(text)} is not a unit{want}", loc,
                              "write e.g. 20kg, 1.2MN/m, 30mm, or a plain SI number")
         return Quantity(spice_val, None, text)
     unit_val = _finite(scaled(text, u.scale), text, loc)
@@ -178,7 +204,7 @@ def read_value(text: str, loc: Loc | None, context_unit: Unit | None = None,
     def ambiguous() -> InputError:
         spice_txt = fmt(scaled(text, s_scale))
         return InputError(
-            f"'{text}' is ambiguous: SPICE reads {spice_txt} ({suffix} = {pname}) but the unit "
+            f"{_q(text)} is ambiguous: SPICE reads {spice_txt} ({suffix} = {pname}) but the unit "
             f"reads {fmt(unit_val)} {uname}".rstrip() + _where(name, context_unit),
             loc,
             f"write {fmt(scaled(text, s_scale))} for the SPICE reading, or "
@@ -219,14 +245,14 @@ def _mismatch(text: str, tail: str, loc: Loc | None, name: str | None,
               context_unit: Unit | None) -> InputError:
     assert context_unit is not None
     what = f"parameter {name}" if name else "the value"
-    return InputError(f"unit {tail} does not match {what} [{context_unit.text}] in '{text}'",
+    return InputError(f"unit {tail} does not match {what} [{context_unit.text}] in {_q(text)}",
                       loc, f"write the value in {context_unit.text} (a plain number is in "
                            f"{context_unit.text})")
 
 
 def _finite(x: float, text: str, loc: Loc | None) -> float:
     if not math.isfinite(x):
-        raise InputError(f"'{text}' is out of range", loc, "write a finite number")
+        raise InputError(f"{_q(text)} is out of range", loc, "write a finite number")
     return x
 
 
@@ -250,7 +276,7 @@ def to_unit(q: Quantity, u: Unit | None, loc: Loc | None, name: str | None = Non
     if q.dim is None:
         if q.alt is not None and u is not None and q.alt[1] == u.dim:
             raise InputError(
-                f"'{q.text}' is ambiguous for {('parameter ' + name) if name else 'a value'} "
+                f"{_q(q.text)} is ambiguous for {('parameter ' + name) if name else 'a value'} "
                 f"[{u.text}]: SPICE reads {fmt(q.value)} ({q.text[-1]} = "
                 f"{SUFFIX_NAMES.get(q.text[-1].lower(), '')}) but the unit reads "
                 f"{fmt(q.alt[0])} {_unit_name(q.alt[1])}", loc,

@@ -1,5 +1,9 @@
 """Structural checks on the circuit graph, before any equation is built.
 
+- nothing to simulate: no element at all, or every element on node 0 only;
+- an across-variable source (voltage, velocity, speed, position, angle, and the voltage outputs
+  of E, H, B and the Hall sensor) whose two terminals are one node: it imposes 0 = u (or
+  leaves its own current undetermined), which is singular whatever the values;
 - floating parts: nodes or groups of nodes with no connection to the reference node 0, and
   nodes with a single connection;
 - loops of independent voltage/velocity sources (contradictory or redundant);
@@ -15,8 +19,9 @@ from typing import Callable
 import networkx as nx
 import sympy as sp
 
-from ..errors import StructuralError
+from ..errors import Loc, StructuralError
 from ..netlist.circuit import GROUND, Circuit, Element
+from ..netlist.quoting import clip
 
 FLOW_SOURCES = {"vsource", "velocity", "speed", "position", "angle"}
 EFFORT_SOURCES = {"isource", "force", "torque", "bisource", "vccs", "cccs"}
@@ -52,8 +57,32 @@ def _where(el: Element) -> str:
     return f"{el.name}" + (f" ({el.loc})" if el.loc else "")
 
 
+# What the across sources are called in messages.
+_SOURCE_WORDS = {"vsource": "voltage source", "velocity": "velocity source",
+                 "speed": "speed source", "position": "position source",
+                 "angle": "angle source", "bvsource": "behavioural voltage source",
+                 "vcvs": "voltage-controlled voltage source (its output)",
+                 "ccvs": "current-controlled voltage source (its output)",
+                 "hall": "Hall sensor (its voltage output)"}
+
+
+def across_pins(el: Element) -> tuple[int, int] | None:
+    """The two pins between which ``el`` imposes an across variable (a voltage, velocity,
+    speed, position or angle), or None for elements that impose none."""
+    if el.kind in FLOW_SOURCES:
+        return (0, 1)
+    return VOLTAGE_OUTPUTS.get(el.kind)
+
+
+def _node_of(el: Element, pin: int) -> str:
+    return el.nodes[pin] if pin < len(el.nodes) else GROUND
+
+
 def check(circuit: Circuit) -> None:
-    """Raise StructuralError for floating nodes and source loops/cutsets."""
+    """Raise StructuralError for a circuit with nothing to simulate, an across source whose
+    terminals coincide, floating nodes and source loops/cutsets."""
+    _check_something_to_simulate(circuit)
+    _check_shorted_sources(circuit)
     g = nx.MultiGraph()
     g.add_node(GROUND)
     terminals: dict[str, list[tuple[Element, int]]] = {}
@@ -86,6 +115,46 @@ def check(circuit: Circuit) -> None:
                 "every part of a circuit needs a path to node 0 (ground, inertial frame)")
     _check_source_loops(circuit)
     _check_cutsets(circuit, g)
+
+
+def _check_something_to_simulate(circuit: Circuit) -> None:
+    """No element, or no node but 0: there is no unknown to solve for."""
+    if not circuit.elements:
+        raise StructuralError(
+            "the netlist has no elements: nothing to simulate", Loc(circuit.source, 1, 1),
+            "the first line is the title; elements (R1 a b 1k, Xm n mass m=1...) follow it")
+    if all(n == GROUND for el in circuit.elements.values() for n in el.nodes):
+        first = next(iter(circuit.elements.values()))
+        raise StructuralError(
+            "nothing to simulate: every element is connected to node 0 only "
+            f"({', '.join(clip(e) for e in list(circuit.elements)[:4])}"
+            f"{', ...' if len(circuit.elements) > 4 else ''})", first.loc,
+            "node 0 is the reference (ground, the inertial frame); connect the elements "
+            "to other nodes")
+
+
+def _check_shorted_sources(circuit: Circuit) -> None:
+    """An across source with both terminals on one node imposes ``v(n) - v(n) = u``: 0 = u for
+    any u, and its own current appears in no equation.  SPICE refuses ``V1 b b 0`` as well, so
+    a zero-valued one is refused too (write a wire as the same node name instead)."""
+    for el in circuit.elements.values():
+        pins = across_pins(el)
+        if pins is None:
+            continue
+        a, b = (_node_of(el, p) for p in pins)
+        if a != b:
+            continue
+        what = _SOURCE_WORDS.get(el.kind, el.kind)
+        where = "node 0 (the reference)" if a == GROUND else \
+            f"node '{clip(circuit.node_names.get(a, a))}'"
+        if el.kind in ("position", "angle", "velocity", "speed") and a == GROUND:
+            hint = (f"write {clip(el.name)} NODE {el.kind} ...: the first node is the one it "
+                    "drives, the second (0 when left out) its reference")
+        else:
+            hint = ("connect its second terminal to another node (0 for a source against the "
+                    "reference); a source across one node makes the equations singular")
+        raise StructuralError(f"{clip(el.name)}: both terminals of the {what} are on {where}",
+                              el.loc, hint)
 
 
 def _check_source_loops(circuit: Circuit) -> None:
@@ -138,6 +207,79 @@ def _check_cutsets(circuit: Circuit, full: nx.MultiGraph) -> None:
             raise StructuralError(
                 f"cutset of {what}: {', '.join(cut)} separate node(s) {', '.join(sorted(comp))}"
                 " from node 0", first.loc, hint)
+
+
+def check_equations(system) -> None:
+    """Raise StructuralError when the assembled DAE ``M*dx = f`` is structurally singular:
+    no assignment of one unknown to each equation exists in the sparsity of M and df/dx, so
+    the Newton matrix ``M/h - df/dx`` is singular for every parameter value and step.
+
+    Switched elements count with every mode's terms (a diode row holds both its on and off
+    equations), so only what is singular in every mode is refused.  The unknowns named are
+    those the equations cannot determine (found from the unmatched ones along alternating
+    paths); the location is that of the element owning the first of them."""
+    n = system.n
+    index = {sym: k for k, sym in enumerate(system.x)}
+    g = nx.Graph()
+    rows = [("r", r) for r in range(n)]
+    g.add_nodes_from(rows)
+    g.add_nodes_from(("c", c) for c in range(n))
+    for r, expr in enumerate(system.f):
+        for sym in expr.free_symbols:
+            if sym in index:
+                g.add_edge(("r", r), ("c", index[sym]))
+    for (r, c), coeff in system.M.todok().items():
+        if coeff != 0:
+            g.add_edge(("r", r), ("c", c))
+        for sym in getattr(coeff, "free_symbols", ()):
+            if sym in index:       # a state-dependent mass matrix entry
+                g.add_edge(("r", r), ("c", index[sym]))
+    match = nx.bipartite.hopcroft_karp_matching(g, top_nodes=rows)
+    free_cols = [("c", c) for c in range(n) if ("c", c) not in match]
+    if not free_cols:
+        return
+    # unknowns reachable from an unmatched one: column -> any row -> the row's matched column
+    seen, stack = set(free_cols), list(free_cols)
+    while stack:
+        col = stack.pop()
+        for row in g.neighbors(col):
+            nxt = match.get(row)
+            if nxt is not None and nxt not in seen:
+                seen.add(nxt)
+                stack.append(nxt)
+    cols = sorted(c for _, c in seen)
+    names = [system.names[c] for c in cols]
+    el = _owner(system.circuit, names)
+    shown = ", ".join(clip(nm) for nm in names[:6]) + (", ..." if len(names) > 6 else "")
+    raise StructuralError(
+        f"singular equations (for any values): nothing determines {shown}"
+        + (f"; look at {clip(el.name)}" if el is not None else ""),
+        el.loc if el is not None else None,
+        "an element whose terminals are on one node, a node reached only through sources, "
+        "or a transformer/gear side with no reference leaves an unknown free")
+
+
+def _owner(circuit: Circuit, names: list[str]) -> Element | None:
+    """The element the undetermined unknowns point at: among the owners of element unknowns
+    (``X1.R2.i`` -> X1.R2) one with two terminals on the same node if there is one (the
+    usual culprit), else the first; for node unknowns ``v(n)`` only, the first element on
+    node n."""
+    by_lower = {k.lower(): el for k, el in circuit.elements.items()}
+    owners = [by_lower.get(name.rsplit(".", 1)[0].lower()) for name in names
+              if "." in name and not name.endswith(")")]
+    owners = [el for el in owners if el is not None]
+    for el in owners:
+        if len(set(el.nodes)) < len(el.nodes):
+            return el
+    if owners:
+        return owners[0]
+    for name in names:
+        if "(" in name and name.endswith(")"):
+            node = name[name.index("(") + 1:-1].lower()
+            el = next((e for e in circuit.elements.values() if node in e.nodes), None)
+            if el is not None:
+                return el
+    return None
 
 
 def fixed_nodes(circuit: Circuit) -> dict[str, Callable[[dict, Callable], sp.Expr]]:
