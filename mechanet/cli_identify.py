@@ -1,7 +1,9 @@
 """The model-versus-measurement commands of the CLI: ``compare``, ``fit``, ``diagnose``.
 
 Exit codes as everywhere: 0 ok, 1 a simulation failed, 2 bad input (netlist, case file, data,
-options), 3 a bug in mechanet.
+options), 3 a bug in mechanet.  Output paths are checked before any work starts (a missing
+directory, a directory where a file is to go) and every file is written atomically
+(``mechanet.outputs``); a fit's checkpoint is bound to its inputs (``--restart`` discards it).
 """
 from __future__ import annotations
 
@@ -10,8 +12,22 @@ import sys
 from pathlib import Path
 
 from .errors import InputError
+from .outputs import atomic_text, check_output
 
 EXIT_OK = 0
+
+
+def _check_dir(path: str | None, what: str) -> Path | None:
+    """A report directory: existing, or to be created inside an existing one; checked
+    before any work starts (InputError otherwise)."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputError(f"{what} {path}: is a file, not a directory",
+                         hint="give a directory for the report's files")
+    check_output(p / "report.json" if p.is_dir() else p, what)
+    return p
 
 
 def _cases(paths: list[str]) -> list:
@@ -45,15 +61,25 @@ def _weights(text: str | None) -> dict[str, float]:
 def cmd_compare(args) -> int:
     """mechanet compare NETLIST --case C... [--report DIR] [--set NAME=VALUE] [--weights ...]
     [--metric ...]: the text summary on stdout; plots and compare.json with --report."""
-    from .identify.compare import compare_cases, write_report
+    from .identify.compare import compare_cases, simulations_needed, write_report
+    from .sweeps.runner import SweepProgress
 
+    outdir = _check_dir(args.report, "--report")
+    weights, fixed = _weights(args.weights), _sets(args.set)
     cases = _cases(args.case)
-    report = compare_cases(args.file, cases, weights=_weights(args.weights),
-                           fixed=_sets(args.set), jit=True, metric=args.metric)
+    bar = SweepProgress(simulations_needed(cases), 0, not args.quiet, label="compare",
+                        noun="simulations")
+    try:
+        report = compare_cases(args.file, cases, weights=weights, fixed=fixed, jit=True,
+                               metric=args.metric,
+                               progress=lambda done, total: bar.update(done))
+    finally:
+        bar.close()
     sys.stdout.write(report.text() + "\n")
-    if args.report:
-        written = write_report(report, Path(args.report))
-        print(f"wrote {len(written)} file(s) to {args.report}")
+    if outdir is not None:
+        written = write_report(report, outdir)
+        if not args.quiet:
+            print(f"wrote {len(written)} file(s) to {args.report}")
     return EXIT_OK
 
 
@@ -76,6 +102,10 @@ def cmd_fit(args) -> int:
     from .identify.objective import FreeParam, Problem
     from .sweeps.runner import SweepProgress
 
+    out = Path(args.output or Path(args.file).with_suffix(".fit.json").name)
+    ckpt = out.with_name(out.name + ".ckpt")
+    for path in (out, out.with_suffix(".cir"), out.with_suffix(".history.png"), ckpt):
+        check_output(path, "-o")        # before anything is simulated
     if not args.free:
         raise InputError("give the parameters to identify: --free NAME=lo:hi ...")
     free = [FreeParam.parse(s) for s in args.free]
@@ -84,8 +114,6 @@ def cmd_fit(args) -> int:
         raise InputError("--free names a parameter twice")
     problem = Problem(args.file, _cases(args.case), free, weights=_weights(args.weights),
                       fixed=_sets(args.set), jit=True, metric=args.metric)
-    out = Path(args.output or Path(args.file).with_suffix(".fit.json").name)
-    ckpt = out.with_name(out.name + ".ckpt")
     bar = SweepProgress(args.iters, 0, not args.quiet, label="fit", noun="iterations")
 
     def progress(it, total, best):
@@ -93,7 +121,9 @@ def cmd_fit(args) -> int:
     try:
         res = fit(problem, pop=args.pop, iters=args.iters, seed=args.seed, jobs=args.jobs,
                   scheduler=args.scheduler, checkpoint=ckpt, polish=args.polish,
-                  progress=progress)
+                  progress=progress, restart=args.restart,
+                  resume_hint=f"rerun with --restart to start fresh, or choose another -o "
+                              f"than {out}")
     finally:
         bar.close()
     written = write_outputs(problem, res, out)
@@ -111,6 +141,11 @@ def cmd_diagnose(args) -> int:
     from .diagnose.engine import diagnose
     from .diagnose.report import write_report
 
+    outdir = _check_dir(args.report, "--report")
+    if args.json:
+        check_output(args.json, "--json")
+    if args.apply:
+        check_output(args.apply, "--apply")
     only = [s.strip() for s in args.candidates.split(",")] if args.candidates else None
     d, base_text = diagnose(args.file, _cases(args.case), fit_json=args.fit, only=only,
                             refit=args.refit, jit=True, weights=None if not args.weights
@@ -121,9 +156,9 @@ def cmd_diagnose(args) -> int:
     print()
     print(d.verdict())
     if args.json:
-        Path(args.json).write_text(json.dumps(d.to_json(), indent=1))
-    if args.report:
-        write_report(d, Path(args.report))
+        atomic_text(args.json, json.dumps(d.to_json(), indent=1))
+    if outdir is not None:
+        write_report(d, outdir)
     if args.apply:
         best = d.best
         if best is None:
@@ -133,7 +168,7 @@ def cmd_diagnose(args) -> int:
 
             text = set_params_in_text(base_text, best.baseline_parameters) \
                 if best.baseline_parameters else base_text
-            Path(args.apply).write_text(best.candidate.netlist(text, _short(best)))
+            atomic_text(args.apply, best.candidate.netlist(text, _short(best)))
             print(f"wrote {args.apply}: the netlist with {best.candidate.effect} added")
     return EXIT_OK
 
@@ -147,8 +182,10 @@ def _short(best) -> dict[str, float]:
 
 def _common(p, metric_default: str | None) -> None:
     """The arguments every model-versus-measurement command takes."""
-    p.add_argument("file")
-    p.add_argument("--case", nargs="+", action="extend", metavar="CASE.toml", required=True)
+    p.add_argument("file", help="the netlist (.cir) whose .param values are compared/fitted")
+    p.add_argument("--case", nargs="+", action="extend", metavar="CASE.toml", required=True,
+                   help="measurement case files (TOML + the CSV it names; docs/case-format.md); "
+                        "several after one --case, or --case repeated")
     p.add_argument("--metric", choices=["eq8", "nrmse", "rms"], default=metric_default,
                    help="fitness: eq8 (the paper's: force waveform, voltage RMS), nrmse (both "
                         "waveforms), rms (both RMS values)"
@@ -166,16 +203,26 @@ def register(sub) -> None:
     p.add_argument("--report", metavar="DIR", help="write PNG plots and compare.json here")
     p.add_argument("--weights", metavar="force=b1,voltage=b2",
                    help="eq. (8) weights (default 0.5, 0.5)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a .param")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="override a top-level .param for every case; repeat")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress bar on stderr and no 'wrote' line (the comparison "
+                        "itself is still printed)")
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("fit", help="identify .param values from measurement cases "
                                    "(Equilibrium Optimizer, checkpointed, resumable)")
     _common(p, metric_default)
     p.add_argument("--free", action="append", metavar="NAME=lo:hi",
                    help="a top-level .param to identify and its bounds; repeat")
-    p.add_argument("--pop", type=_positive(int, 5), default=30, help="particles (30)")
-    p.add_argument("--iters", type=_positive(int, 1), default=200, help="iterations (200)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--pop", type=_positive(int, 5), default=30,
+                   help="particles per iteration, at least 5 (the equilibrium pool holds the 4 "
+                        "best and their mean); default 30")
+    p.add_argument("--iters", type=_positive(int, 1), default=200,
+                   help="iterations, at least 1; default 200 (a run costs pop x iters "
+                        "simulations of every case)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the optimiser's random numbers; default 0 (the same seed and "
+                        "inputs give the same result, bit for bit)")
     p.add_argument("--weights", metavar="force=b1,voltage=b2",
                    help="eq. (8) weights (default 0.5, 0.5: the paper's Table 2)")
     p.add_argument("--jobs", type=_positive(int, 1), default=1, metavar="N",
@@ -187,8 +234,14 @@ def register(sub) -> None:
                    help="fix a .param for every case")
     p.add_argument("-o", "--output", metavar="fit.json",
                    help="result (default NETLIST.fit.json); the fitted netlist is written "
-                        "beside it as .cir, the history plot as .history.png")
-    p.add_argument("-q", "--quiet", action="store_true")
+                        "beside it as .cir, the history plot as .history.png, the checkpoint "
+                        "as .json.ckpt (the directory must exist)")
+    p.add_argument("--restart", action="store_true",
+                   help="discard the checkpoint beside -o and start afresh (without it, a "
+                        "checkpoint of the same inputs is resumed and one of other inputs "
+                        "refused)")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress bar and no summary (errors and warnings still on stderr)")
     p.set_defaults(func=cmd_fit)
     metric_default = None          # the fit's metric
     p = sub.add_parser("diagnose", help="name the physical effect most likely missing "
@@ -200,12 +253,14 @@ def register(sub) -> None:
                    help="only these effects (stribeck, backlash, cogging, drag, li, vopen)")
     p.add_argument("--refit", type=_positive(int, 1), default=3,
                    help="refit this many of the best-screened candidates (3)")
-    p.add_argument("--weights", metavar="force=b1,voltage=b2")
+    p.add_argument("--weights", metavar="force=b1,voltage=b2",
+                   help="eq. (8) weights; default: the --fit result's, else 0.5, 0.5")
     p.add_argument("--apply", metavar="OUT.cir",
                    help="write the netlist with the accepted effect added")
     p.add_argument("--report", metavar="DIR", help="PNG plots of the ranking and residuals")
     p.add_argument("--json", metavar="FILE", help="the ranking as JSON (documented in README)")
-    p.add_argument("-q", "--quiet", action="store_true")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="no progress lines on stderr")
     p.set_defaults(func=cmd_diagnose)
 
 

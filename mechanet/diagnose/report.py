@@ -35,9 +35,13 @@ def ranking_plot(path: Path, diagnosis) -> Path:
 
 
 def write_report(diagnosis, outdir: Path) -> list[Path]:
-    outdir.mkdir(parents=True, exist_ok=True)
+    """ranking.png and diagnosis.json in ``outdir`` (created if missing; its parent must
+    exist), each written atomically."""
+    from ..outputs import atomic_text
+
+    outdir.mkdir(exist_ok=True)
     out = [ranking_plot(outdir / "ranking.png", diagnosis)]
     js = outdir / "diagnosis.json"
-    js.write_text(json.dumps(diagnosis.to_json(), indent=1))
+    atomic_text(js, json.dumps(diagnosis.to_json(), indent=1))
     out.append(js)
     return out

@@ -14,11 +14,11 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
-from ..measure.metrics import nrmse, peak_error, rms_ratio
+from ..measure.metrics import nrmse, peak_error, rms, rms_ratio
 from .objective import CaseRun, Problem, case_terms, combine
 
 
@@ -107,29 +107,53 @@ def regimes_of(run: CaseRun, column: str):
                            run.measured[column], masks)
 
 
+def simulations_needed(cases: Sequence) -> int:
+    """How many simulations :func:`compare_cases` runs for ``cases`` (its progress total):
+    per case one for the rate check, one for an estimated offset, one for the comparison and
+    one more when the case has a drive (the extra filter pass)."""
+    return sum(2 + bool(c.offset_estimate) + bool(c.drives) for c in cases)
+
+
 def compare_cases(netlist: str | Path, cases: Sequence, weights: dict[str, float] | None = None,
                   fixed: dict[str, float] | None = None, jit: bool | None = True,
-                  netlist_text: str | None = None, metric: str = "eq8") -> CompareReport:
+                  netlist_text: str | None = None, metric: str = "eq8",
+                  progress: Callable[[int, int], None] | None = None) -> CompareReport:
+    """Simulate every case at the netlist's values (with ``fixed`` .param overrides) and
+    compare; ``progress(done, total)`` is called after each simulation (total:
+    :func:`simulations_needed`).  Everything checkable without simulating is checked first
+    (``Problem.validate``)."""
     problem = Problem(netlist, cases, weights=weights, fixed=fixed, jit=jit,
                       netlist_text=netlist_text, metric=metric)
-    problem.check()
-    problem.estimate_offsets(None)
+    total = simulations_needed(problem.cases)
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], total)
+    problem.check(progress=tick)
+    problem.estimate_offsets(None, progress=tick)
     p = problem.values_of(None)
     reports = []
     for k, case in enumerate(problem.cases):
         run = problem.simulate(k, p)
-        again = problem.simulate(k, p, smooth_passes=1) if case.drives else run
+        tick()
+        again = run
+        if case.drives:
+            again = problem.simulate(k, p, smooth_passes=1)
+            tick()
         terms = case_terms(run, problem.metric)
         sigs = []
         for col, role in run.roles.items():
             m, s = run.measured[col], run.simulated[col]
-            rm = float(np.sqrt(np.mean(m * m)))
+            rm = rms(m)               # > 0: a dead channel is refused when the case loads
             a = again.simulated[col]
-            if role == "voltage":      # compared by RMS: the filtering's effect on the RMS
-                share = abs(float(np.sqrt(np.mean(a * a))) - float(np.sqrt(np.mean(s * s))))
-            else:
-                share = float(np.sqrt(np.mean((a - s) ** 2)))
-            share = share / rm if rm else 0.0
+            with np.errstate(over="ignore", invalid="ignore"):
+                if role == "voltage":      # compared by RMS: the filtering's effect on the RMS
+                    share = abs(rms(a) - rms(s))
+                else:
+                    share = rms(a - s)
+            share = share / rm
             term = terms.get(role) if role in ("force", "voltage") else None
             sigs.append(SignalReport(col, run.probes[col], role, run.units.get(col, ""), term,
                                      nrmse(s, m), rms_ratio(s, m), peak_error(s, m), share))
@@ -144,9 +168,10 @@ def compare_cases(netlist: str | Path, cases: Sequence, weights: dict[str, float
 def write_report(report: CompareReport, outdir: Path) -> list[Path]:
     """compare.json and, per case, an overlay per signal, the hysteresis views and the regime
     bars (PNG)."""
+    from ..outputs import atomic_text
     from ..reports import compare_plots as cp
 
-    outdir.mkdir(parents=True, exist_ok=True)
+    outdir.mkdir(exist_ok=True)     # its parent is checked before the comparison runs
     written = []
     for c in report.cases:
         run = c.run
@@ -167,6 +192,6 @@ def write_report(report: CompareReport, outdir: Path) -> list[Path]:
             written.append(cp.regime_bars(outdir / f"{c.name}_regimes.png", c.regimes,
                                           title=f"{c.name}: where the force residual is"))
     js = outdir / "compare.json"
-    js.write_text(json.dumps(report.to_json(), indent=1, default=float))
+    atomic_text(js, json.dumps(report.to_json(), indent=1, default=float))
     written.append(js)
     return written

@@ -29,19 +29,25 @@ numbers), stays readable for a user wondering what a stopped fit was doing, and 
 floats with ``repr``, which reads back to the same bits; +inf fitness is written as
 ``Infinity`` (Python's json extension).  The generator's state (PCG64: two 128-bit integers)
 is stored as JSON integers.  Keys: ``format``, ``version``, ``fingerprint`` (lo, hi, pop,
-iters, seed, a1, a2, gp, d, x0), ``iteration`` (completed), ``evaluations``, ``history``,
-``positions`` (to be evaluated next), ``memory_positions``/``memory_fitness`` (the memory),
-``pool_positions``/``pool_fitness`` (the four best, best first), ``rng``.  Resuming restores every array and the generator exactly, so a run
-interrupted anywhere (a KeyboardInterrupt inside ``evaluate``, a killed process) and resumed
-gives the same bits as an uninterrupted one.
+iters, seed, a1, a2, gp, d, x0), ``inputs`` (the caller's record of everything else that
+determines the fitness: label -> value or ``sha256:`` digest of a file's contents, e.g.
+``{"case data x.csv": "sha256:..."}``), ``digest`` (sha256 of fingerprint and inputs),
+``iteration`` (completed), ``evaluations``, ``history``, ``positions`` (to be evaluated next),
+``memory_positions``/``memory_fitness`` (the memory), ``pool_positions``/``pool_fitness``
+(the four best, best first), ``rng``.  Resuming restores every array and the generator
+exactly, so a run interrupted anywhere (a KeyboardInterrupt inside ``evaluate``, a killed
+process) and resumed gives the same bits as an uninterrupted one.  A checkpoint whose
+fingerprint or inputs differ from the call's is refused, naming each difference: resuming it
+would silently return another problem's optimum.
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -51,7 +57,8 @@ from ..errors import InputError
 Evaluator = Callable[[np.ndarray], np.ndarray]
 POOL_SIZE = 4                 # best candidates kept; the pool adds their mean as a fifth member
 CHECKPOINT_FORMAT = "mechanet.eo checkpoint"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2           # 2: the inputs record and its digest
+DEFAULT_HINT = "delete the file to start the optimisation afresh"
 
 # The usual domains of the standard test functions, as in the EO paper's Table (F1, F5, F9).
 PAPER_DOMAINS: dict[str, tuple[float, float]] = {
@@ -123,7 +130,9 @@ def minimize_eo(evaluate: Evaluator, lo: ArrayLike, hi: ArrayLike, *, pop: int =
                 iters: int = 200, seed: int = 0, a1: float = 2.0, a2: float = 1.0,
                 gp: float = 0.5, x0: ArrayLike | None = None,
                 checkpoint: str | os.PathLike[str] | None = None,
-                progress: Callable[[int, int, float], None] | None = None) -> EOResult:
+                progress: Callable[[int, int, float], None] | None = None,
+                inputs: Mapping[str, Any] | None = None,
+                resume_hint: str = DEFAULT_HINT) -> EOResult:
     """Minimise a fitness over the box [lo, hi] with the Equilibrium Optimizer.
 
     ``evaluate(X)`` receives an (n, d) array of candidates (a copy; rows are parameter vectors)
@@ -136,31 +145,22 @@ def minimize_eo(evaluate: Evaluator, lo: ArrayLike, hi: ArrayLike, *, pop: int =
     ``checkpoint``: a file path or None.  The state is saved there before the first and after
     every iteration; if the file exists, the run resumes from it, and a finished run's file
     returns its result without evaluating anything.  A checkpoint written with other settings
-    (lo, hi, pop, iters, seed, a1, a2, gp, d, x0) or one that cannot be read raises
-    :class:`~mechanet.errors.InputError`.
+    (lo, hi, pop, iters, seed, a1, a2, gp, d, x0) or for other ``inputs``, or one that cannot
+    be read, raises :class:`~mechanet.errors.InputError` naming every difference, with
+    ``resume_hint`` as its hint (what the caller offers: ``--restart``...).
+
+    ``inputs``: what else determines ``evaluate`` (JSON-able label -> value, e.g. digests of
+    the data files the fitness reads); recorded in the checkpoint and compared on resume.
     """
-    lo_a, hi_a = _check_box(lo, hi)
-    d = lo_a.size
-    if int(pop) != pop or pop < 1:
-        raise InputError(f"EO population must be a positive integer, not {pop!r}")
-    if int(iters) != iters or iters < 1:
-        raise InputError(f"EO iteration count must be a positive integer, not {iters!r}")
-    pop, iters = int(pop), int(iters)
-    x0_a = None
-    if x0 is not None:
-        x0_a = np.asarray(x0, dtype=float).reshape(-1)
-        if x0_a.size != d or not np.all(np.isfinite(x0_a)):
-            raise InputError(f"EO start point x0 must be {d} finite numbers, got {x0_a.size}")
-        x0_a = np.clip(x0_a, lo_a, hi_a)
-    fingerprint = {"lo": lo_a.tolist(), "hi": hi_a.tolist(), "pop": pop, "iters": iters,
-                   "seed": int(seed), "a1": float(a1), "a2": float(a2), "gp": float(gp),
-                   "d": d, "x0": None if x0_a is None else x0_a.tolist()}
+    lo_a, hi_a, x0_a, fingerprint = _fingerprint(lo, hi, pop, iters, seed, a1, a2, gp, x0)
+    pop, iters, d = fingerprint["pop"], fingerprint["iters"], fingerprint["d"]
+    record = _record(inputs)
     path = Path(checkpoint) if checkpoint is not None else None
 
     rng = np.random.default_rng(seed)
     resumed_from = None
     if path is not None and path.exists():
-        st = _load(path, fingerprint, rng)
+        st = _load(path, fingerprint, record, rng, resume_hint)
         resumed_from = st.it
     else:
         C = lo_a + rng.random((pop, d)) * (hi_a - lo_a)
@@ -168,7 +168,7 @@ def minimize_eo(evaluate: Evaluator, lo: ArrayLike, hi: ArrayLike, *, pop: int =
             C[0] = x0_a
         st = _State(0, C, None, None, np.empty((0, d)), np.empty(0), [], 0)
         if path is not None:
-            _save(path, st, fingerprint, rng)
+            _save(path, st, fingerprint, record, rng)
 
     while st.it < iters:
         f = _fitness(evaluate, st.C)
@@ -186,12 +186,66 @@ def minimize_eo(evaluate: Evaluator, lo: ArrayLike, hi: ArrayLike, *, pop: int =
         if st.it < iters:
             st.C = _move(rng, st.mem_x, st.pool_x, t, a1, gp, lo_a, hi_a)
         if path is not None:
-            _save(path, st, fingerprint, rng)
+            _save(path, st, fingerprint, record, rng)
         if progress is not None:
             progress(st.it, iters, st.history[-1])
 
     return EOResult(x=st.pool_x[0].copy(), f=float(st.pool_f[0]), history=list(st.history),
                     evaluations=st.evaluations, iterations=st.it, resumed_from=resumed_from)
+
+
+def check_checkpoint(checkpoint: str | os.PathLike[str], lo: ArrayLike, hi: ArrayLike, *,
+                     pop: int = 30, iters: int = 200, seed: int = 0, a1: float = 2.0,
+                     a2: float = 1.0, gp: float = 0.5, x0: ArrayLike | None = None,
+                     inputs: Mapping[str, Any] | None = None,
+                     resume_hint: str = DEFAULT_HINT) -> int | None:
+    """Whether :func:`minimize_eo` with these arguments could resume ``checkpoint``, checked
+    without evaluating anything (so a caller can refuse before its first simulation): None
+    when there is no such file, else the number of iterations it holds.  A checkpoint written
+    for other settings or inputs, or unreadable, raises InputError as minimize_eo would."""
+    path = Path(checkpoint)
+    if not path.exists():
+        return None
+    _, _, _, fingerprint = _fingerprint(lo, hi, pop, iters, seed, a1, a2, gp, x0)
+    st = _load(path, fingerprint, _record(inputs), np.random.default_rng(seed), resume_hint)
+    return st.it
+
+
+def inputs_digest(fingerprint: Mapping[str, Any], inputs: Mapping[str, Any]) -> str:
+    """sha256 (hex) of the optimiser's settings and the caller's inputs record, over their
+    canonical JSON (sorted keys): equal exactly when both are equal."""
+    text = json.dumps({"fingerprint": fingerprint, "inputs": inputs}, sort_keys=True,
+                      separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _record(inputs: Mapping[str, Any] | None) -> dict[str, Any]:
+    """The inputs record as it reads back from JSON (tuples become lists), so that a fresh
+    record compares equal to a saved one."""
+    return json.loads(json.dumps(dict(inputs or {})))
+
+
+def _fingerprint(lo: ArrayLike, hi: ArrayLike, pop: int, iters: int, seed: int, a1: float,
+                 a2: float, gp: float, x0: ArrayLike | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, dict[str, Any]]:
+    """(lo, hi, x0 clipped to the box or None, fingerprint), the arguments checked."""
+    lo_a, hi_a = _check_box(lo, hi)
+    d = lo_a.size
+    if int(pop) != pop or pop < 1:
+        raise InputError(f"EO population must be a positive integer, not {pop!r}")
+    if int(iters) != iters or iters < 1:
+        raise InputError(f"EO iteration count must be a positive integer, not {iters!r}")
+    pop, iters = int(pop), int(iters)
+    x0_a = None
+    if x0 is not None:
+        x0_a = np.asarray(x0, dtype=float).reshape(-1)
+        if x0_a.size != d or not np.all(np.isfinite(x0_a)):
+            raise InputError(f"EO start point x0 must be {d} finite numbers, got {x0_a.size}")
+        x0_a = np.clip(x0_a, lo_a, hi_a)
+    fingerprint = {"lo": lo_a.tolist(), "hi": hi_a.tolist(), "pop": pop, "iters": iters,
+                   "seed": int(seed), "a1": float(a1), "a2": float(a2), "gp": float(gp),
+                   "d": d, "x0": None if x0_a is None else x0_a.tolist()}
+    return lo_a, hi_a, x0_a, fingerprint
 
 
 def _check_box(lo: ArrayLike, hi: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -247,10 +301,12 @@ def _move(rng: np.random.Generator, C: np.ndarray, pool_x: np.ndarray, t: float,
     return np.clip(ceq + (C - ceq) * F + G / lam * (1.0 - F), lo, hi)
 
 
-def _save(path: Path, st: _State, fingerprint: dict[str, Any], rng: np.random.Generator) -> None:
+def _save(path: Path, st: _State, fingerprint: dict[str, Any], record: dict[str, Any],
+          rng: np.random.Generator) -> None:
     doc = {
         "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
-        "fingerprint": fingerprint,
+        "fingerprint": fingerprint, "inputs": record,
+        "digest": inputs_digest(fingerprint, record),
         "iteration": st.it, "evaluations": st.evaluations, "history": st.history,
         "positions": st.C.tolist(),
         "memory_positions": None if st.mem_x is None else st.mem_x.tolist(),
@@ -272,25 +328,49 @@ def _save(path: Path, st: _State, fingerprint: dict[str, Any], rng: np.random.Ge
             tmp.unlink()
 
 
-def _load(path: Path, fingerprint: dict[str, Any], rng: np.random.Generator) -> _State:
-    """The state saved in ``path``; restores ``rng`` to the saved generator state."""
-    hint = "delete the file to start the optimisation afresh"
+def _differences(saved_fp: Any, fingerprint: dict[str, Any], saved_in: Any,
+                 record: dict[str, Any]) -> list[str]:
+    """Each way the saved fingerprint and inputs differ from the call's, in words."""
+    out = []
+    saved_fp = saved_fp if isinstance(saved_fp, dict) else {}
+    for key, now in fingerprint.items():
+        if saved_fp.get(key) != now:
+            out.append(f"another {key} ({_brief(saved_fp.get(key))} there, {_brief(now)} now)")
+    saved_in = saved_in if isinstance(saved_in, dict) else {}
+    for label, now in record.items():
+        if label not in saved_in:
+            out.append(f"{label} added")
+        elif saved_in[label] != now:
+            if isinstance(now, str) and now.startswith("sha256:"):
+                out.append(f"{label} changed")
+            else:
+                out.append(f"{label}: {_brief(saved_in[label])} there, {_brief(now)} now")
+    out += [f"{label} dropped" for label in saved_in if label not in record]
+    return out
+
+
+def _load(path: Path, fingerprint: dict[str, Any], record: dict[str, Any],
+          rng: np.random.Generator, hint: str = DEFAULT_HINT) -> _State:
+    """The state saved in ``path``, checked against the call's fingerprint and inputs record;
+    restores ``rng`` to the saved generator state."""
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
         if not isinstance(doc, dict) or doc.get("format") != CHECKPOINT_FORMAT:
             raise ValueError("not an EO checkpoint")
-        if doc.get("version") != CHECKPOINT_VERSION:
-            raise ValueError(f"checkpoint version {doc.get('version')!r} is not "
-                             f"{CHECKPOINT_VERSION}")
-        saved = doc["fingerprint"]
-    except (OSError, UnicodeDecodeError, ValueError, KeyError) as e:
+    except (OSError, UnicodeDecodeError, ValueError) as e:
         raise InputError(f"EO checkpoint {path} cannot be read: {e}", hint=hint) from e
-    for key, now in fingerprint.items():
-        if saved.get(key) != now:
-            raise InputError(
-                f"EO checkpoint {path} was written with another {key} "
-                f"({_brief(saved.get(key))} there, {_brief(now)} now)",
-                hint=f"rerun with the checkpoint's settings, or {hint}")
+    version = doc.get("version")
+    if version == 1:
+        raise InputError(f"EO checkpoint {path} was written by an earlier mechanet (format "
+                         "version 1), which did not record the inputs it was fitted to: "
+                         "resuming it could continue another fit", hint=hint)
+    if version != CHECKPOINT_VERSION:
+        raise InputError(f"EO checkpoint {path} cannot be read: checkpoint version "
+                         f"{version!r} is not {CHECKPOINT_VERSION}", hint=hint)
+    if doc.get("digest") != inputs_digest(fingerprint, record):
+        diffs = _differences(doc.get("fingerprint"), fingerprint, doc.get("inputs"), record)
+        raise InputError(f"checkpoint {path} was written for other inputs: "
+                         + ("; ".join(diffs) if diffs else "its digest differs"), hint=hint)
     pop, d, iters = fingerprint["pop"], fingerprint["d"], fingerprint["iters"]
     try:
         it = int(doc["iteration"])

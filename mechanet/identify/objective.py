@@ -12,6 +12,13 @@ the measured sample times inside the case's window (``Model.tran(times=...)``).
 Compiled models are cached per process and per circuit structure, so a fitness evaluation
 re-elaborates the netlist (milliseconds) and never recompiles or touches sympy; a parameter
 value that would make an element structural (exactly 0) is kept a hair inside its bound.
+
+Everything that can be checked without simulating is checked when a :class:`Problem` is made
+(:meth:`Problem.validate`), so a mistake is reported before the first simulation, at the case
+file's line: ``--free``/``--set``/``[params]`` names against the netlist's ``.param`` names,
+bounds, drive elements, probe names and units, and that every compared column carries a signal
+(``measure.case.check_channels``).  Every fitness term is finite or the candidate scores +inf:
+a term is never dropped because it is not finite.
 """
 from __future__ import annotations
 
@@ -20,11 +27,12 @@ import re
 import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from ..errors import InputError, SimulationError, StructuralError
+from ..measure.metrics import rms as _rms, scaled_norm
 
 # A drive table is decimated to at most this many samples per second after filtering: the
 # filtered velocity is smooth (cut-off tens of Hz), and every table sample is a solver breakpoint.
@@ -84,24 +92,45 @@ METRICS = {"eq8": {"force": "wave", "voltage": "rms"},
            "rms": {"force": "rms", "voltage": "rms"}}
 
 
-def column_residual(measured: np.ndarray, simulated: np.ndarray, kind: str) -> np.ndarray:
-    """A compared column's residual vector, scaled so that its norm is the column's term:
-    "wave": (s - m)/(rms(m)*sqrt(n)) (norm = NRMSE); "rms": [(rms(s) - rms(m))/rms(m)]."""
-    rm = float(np.sqrt(np.mean(measured * measured)))
-    if kind == "wave":
-        return (simulated - measured) / (rm * math.sqrt(len(measured)))
-    return np.array([(float(np.sqrt(np.mean(simulated * simulated))) - rm) / rm])
+def column_residual(measured: np.ndarray, simulated: np.ndarray, kind: str,
+                    column: str = "measured column") -> np.ndarray:
+    """A compared column's residual vector [1], scaled so that its norm is the column's term:
+    "wave": (s - m)/(rms(m)*sqrt(n)) (norm = NRMSE); "rms": [(rms(s) - rms(m))/rms(m)].
+
+    RMS values are computed scaled (``measure.metrics.rms``), so large samples do not
+    overflow.  A measured column whose RMS is not a positive finite number has no term (the
+    cases are checked for that when loaded): InputError naming ``column``.  A simulated signal
+    that is not finite gives non-finite entries, which the callers score as +inf."""
+    measured = np.asarray(measured, dtype=float)
+    simulated = np.asarray(simulated, dtype=float)
+    rm = _rms(measured)
+    if not (math.isfinite(rm) and rm > 0):
+        raise InputError(f"{column}: RMS of the measured samples is {rm:g}: the fitness term "
+                         "divides by it", hint="a dead or broken channel; see "
+                                               "measure.case.check_channels")
+    with np.errstate(over="ignore", invalid="ignore"):
+        if kind == "wave":
+            # divided by rm first: the residual of a finite candidate stays finite
+            return (simulated / rm - measured / rm) / math.sqrt(len(measured))
+        return np.array([(_rms(simulated) - rm) / rm])
 
 
 def case_terms(run: CaseRun, metric: str = "eq8") -> dict[str, float]:
-    """The fitness terms of one case per role, averaged over the role's columns (nan when
-    the case has none).  ``eq8`` (the paper's eq. 8): ``force`` = |rms(F_sim - F_exp)/
-    rms(F_exp)|, ``voltage`` = |(rms(V_sim) - rms(V_exp))/rms(V_exp)|; ``nrmse``: both
-    waveform NRMSE; ``rms``: both RMS differences."""
+    """The fitness terms [1] of one case per role, averaged over the role's columns (nan when
+    the case has no column of that role; +inf when a term is not finite, e.g. a simulated
+    signal with NaN in it: never nan, so that :func:`combine` cannot mistake it for an
+    absent role).  ``eq8`` (the paper's eq. 8): ``force`` = |rms(F_sim - F_exp)/rms(F_exp)|,
+    ``voltage`` = |(rms(V_sim) - rms(V_exp))/rms(V_exp)|; ``nrmse``: both waveform NRMSE;
+    ``rms``: both RMS differences."""
     out = {}
     for role, kind in METRICS[metric].items():
-        vals = [float(np.linalg.norm(column_residual(run.measured[c], run.simulated[c], kind)))
-                for c, r in run.roles.items() if r == role]
+        vals = []
+        for c, r in run.roles.items():
+            if r != role:
+                continue
+            v = scaled_norm(column_residual(run.measured[c], run.simulated[c], kind,
+                                            f"case {run.case}: column '{c}'"))
+            vals.append(v if math.isfinite(v) else math.inf)
         out[role] = float(np.mean(vals)) if vals else float("nan")
     return out
 
@@ -120,11 +149,20 @@ def case_residual(run: CaseRun, weights: dict[str, float], metric: str = "eq8",
 
 
 def combine(terms: Sequence[dict[str, float]], weights: dict[str, float]) -> float:
-    """Eq. (8): the mean over cases of b1*force term + b2*voltage term (a case without a term
-    contributes its other term only)."""
+    """Eq. (8): the mean over cases of b1*force term + b2*voltage term.  A case without a
+    column of a role (its term nan) contributes its other term only, and a role of weight 0
+    nothing; a weighted term that is +inf (or any other non-nan, non-finite value) makes the
+    fitness +inf: the candidate failed, its term is not dropped."""
     tot = []
     for t in terms:
-        e = sum(weights.get(k, 0.0) * v for k, v in t.items() if math.isfinite(v))
+        e = 0.0
+        for k, v in t.items():
+            w = weights.get(k, 0.0)
+            if w == 0 or math.isnan(v):
+                continue
+            if not math.isfinite(v):
+                return math.inf
+            e += w * v
         tot.append(e)
     return float(np.mean(tot)) if tot else float("nan")
 
@@ -162,6 +200,34 @@ def set_params_in_text(text: str, values: dict[str, float]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _drive_kind(case, drive, kind: str) -> str:
+    """The kind of source a drive table becomes: a position/angle source driven by a
+    differentiated (or velocity) column becomes a velocity/speed source."""
+    unit = (case.meas.units.get(drive.column) or "").replace(" ", "")
+    if kind in DERIVATIVE_KINDS and (drive.derivative != "none" or unit in ("m/s", "rad/s")):
+        return DERIVATIVE_KINDS[kind]
+    return kind
+
+
+def signal_names(model):
+    """The signals a transient of ``model`` returns, as a Result without samples (names and
+    units; ``probe in result`` and ``result.unit(probe)`` work as on a simulated one), so that
+    probes are checked before anything is simulated.  Mirrors ``Model._result``: the outputs,
+    plus the integrated position/angle of every mechanical node."""
+    from ..analogies import DOMAINS
+    from ..solvers import Result
+
+    signals, units = {}, {}
+    for name, (_, unit) in model.system.outputs.items():
+        signals[name], units[name] = np.zeros(0), unit
+    for node in model.system.node_index:
+        dom = DOMAINS[model.circuit.node_domains.get(node, "electrical")]
+        if dom.integral and "#" not in node:
+            signals[f"{dom.integral}({node})"] = np.zeros(0)
+            units[f"{dom.integral}({node})"] = dom.integral_unit
+    return Result("tran", np.zeros(0), signals, units)
+
+
 def _drive_table(case, drive, kind: str, smooth_passes: int = 0
                  ) -> tuple[np.ndarray, np.ndarray, str, dict]:
     """(times from 0, values, element kind, info) of the table that drives a source: the
@@ -181,9 +247,7 @@ def _drive_table(case, drive, kind: str, smooth_passes: int = 0
     else:
         y, finfo = case.drive_values(drive)
     info = dict(finfo) if finfo is not None else {"method": "none"}
-    unit = (case.meas.units.get(drive.column) or "").replace(" ", "")
-    if kind in DERIVATIVE_KINDS and (finfo is not None or unit in ("m/s", "rad/s")):
-        kind = DERIVATIVE_KINDS[kind]     # the table holds the velocity itself
+    kind = _drive_kind(case, drive, kind)     # the table holds the velocity itself
     dt = float(np.median(np.diff(t)))
     step = max(1, int(round((1.0 / DRIVE_RATE_MAX) / dt)))
     if step > 1:
@@ -220,7 +284,7 @@ class Problem:
         self.fixed = {k.lower(): float(v) for k, v in (fixed or {}).items()}
         self.jit = jit
         self.offsets: dict[str, float] = {}
-        self._check_free()
+        self.validate()
 
     # -- pickling: cases are reloaded from their files in a worker -----------------------------
     def __getstate__(self):
@@ -239,17 +303,109 @@ class Problem:
             self._cases = [load_case(p) for p in self.case_paths]
         return self._cases
 
-    def _check_free(self) -> None:
+    def validate(self) -> None:
+        """Every check that needs no simulation, in the order a user would fix them: the
+        free parameters (top-level ``.param`` names, finite bounds lo < hi, not also fixed),
+        the fixed (``--set``) names, each case's ``[params]`` names, its compared columns
+        (``check_channels``: a signal in the window), its drive elements (sources of the
+        netlist's top level), its probes (signals of the model, which is built here, not
+        run) and the units of compared and drive columns.  Errors name the case file's line."""
         from .. import api
+        from ..measure.case import check_channels
 
         circuit = api.parses(self.text, name=self.path)
         known = {k.lower() for k in circuit.params}
+        hint = ("free and fixed parameters are top-level .param names; known: "
+                + ", ".join(sorted(known)[:20]))
         for fp in self.free:
             if fp.name not in known:
                 raise InputError(f"--free {fp.name}: the netlist {self.path} has no top-level "
-                                 f".param '{fp.name}'",
-                                 hint="free parameters are top-level .param names; known: "
-                                      + ", ".join(sorted(known)[:20]))
+                                 f".param '{fp.name}'", hint=hint)
+            if not (math.isfinite(fp.lo) and math.isfinite(fp.hi) and fp.lo < fp.hi):
+                raise InputError(f"--free {fp.name}={fp.lo:g}:{fp.hi:g}: the bounds must be "
+                                 "finite with lo < hi")
+            if fp.name in self.fixed:
+                raise InputError(f"--free {fp.name} and --set {fp.name}: a parameter is "
+                                 "either identified or fixed",
+                                 hint=f"drop --set {fp.name} or --free {fp.name}")
+        for name in self.fixed:
+            if name not in known:
+                raise InputError(f"--set {name}: the netlist {self.path} has no top-level "
+                                 f".param '{name}'", hint=hint)
+        start = self.values_of(self.start())
+        for case in self.cases:
+            for name in case.params:
+                if name.lower() not in known:
+                    raise InputError(f"case {case.name}: [params] {name}: the netlist "
+                                     f"{self.path} has no top-level .param '{name}'",
+                                     case.loc("params", name), hint)
+            check_channels(case)
+            self._validate_case(case, start)
+
+    def start(self) -> list[float]:
+        """The free parameters' values as the netlist sets them, clipped into their bounds
+        (mid-range when the netlist does not set one): the fit's particle 0."""
+        from .. import api
+
+        c = api.parses(self.text, name=self.path)
+        return [min(max(float(c.params[p.name]), p.lo), p.hi) if p.name in c.params
+                else 0.5 * (p.lo + p.hi) for p in self.free]
+
+    def _drive_element(self, case, circuit, drive):
+        """The top-level source a ``[drive.X]`` names; InputError at the case file's line."""
+        el = circuit.elements.get(drive.source) or next(
+            (e for n, e in circuit.elements.items() if n.lower() == drive.source.lower()), None)
+        sources = sorted(e.name for e in circuit.elements.values()
+                         if e.waveform is not None and "." not in e.name)
+        hint = ("sources at the netlist's top level: " + ", ".join(sources)) if sources else \
+            "the netlist has no source at its top level"
+        if el is None:
+            raise InputError(f"case {case.name}: [drive.{drive.source}]: '{drive.source}' is "
+                             f"not an element of {self.path}",
+                             case.loc("drive", drive.source), hint)
+        if el.waveform is None:
+            raise InputError(f"case {case.name}: [drive.{drive.source}]: '{el.name}' is not a "
+                             f"source (a {el.kind})", case.loc("drive", drive.source), hint)
+        return el
+
+    def _validate_case(self, case, params: dict[str, float]) -> None:
+        from .. import api
+        from ..measure.data import check_unit
+        from ..netlist.circuit import Waveform
+
+        overrides = {**{n.lower(): v for n, v in case.params.items()}, **params}
+        try:
+            circuit = api.parses(self.text, name=self.path, params=overrides)
+        except InputError as e:
+            raise InputError(f"case {case.name}: {e.message}", e.loc, e.hint) from None
+        tstop = float(case.meas.t[-1] - case.meas.t[0])
+        drive_units = []
+        for d in case.drives:
+            el = self._drive_element(case, circuit, d)
+            kind = _drive_kind(case, d, el.kind)
+            disp = d.derivative != "none" or el.kind in DERIVATIVE_KINDS
+            drive_units.append((d.column, DRIVE_UNITS.get((el.kind, disp)), el.name))
+            # a placeholder table of the same kind: the model's structure, not its values
+            circuit.elements[el.name] = replace(
+                el, kind=kind, waveform=Waveform("table", (0.0,), t=np.array([0.0, tstop]),
+                                                 y=np.zeros(2), origin=f"{case.path}",
+                                                 smooth=d.derivative != "none"))
+        try:
+            model = self._model(circuit)
+        except (SimulationError, StructuralError):
+            return   # not solvable at the start values: a candidate's problem, found when run
+        names = signal_names(model)
+        for s in case.signals:
+            probe = next((p.strip() for p in s.probe.split("|") if p.strip() in names), None)
+            if probe is None:
+                raise InputError(f"case {case.name}: probe '{s.probe}' (compared with column "
+                                 f"'{s.column}') is not a signal of {self.path}",
+                                 case.loc("compare", s.column, "probe"),
+                                 hint="known signals: " + ", ".join(names.names[:15]) + " ...")
+            check_unit(case.meas, s.column, names.unit(probe), f"probe {probe}")
+        for column, unit, source in drive_units:
+            if unit:
+                check_unit(case.meas, column, unit, f"source {source}")
 
     # -- one simulation ------------------------------------------------------------------------
     def values_of(self, x: Sequence[float] | None) -> dict[str, float]:
@@ -299,13 +455,7 @@ class Problem:
             raise InputError(f"case {case.name}: {e.message}", e.loc, e.hint) from None
         info = {}
         for d in case.drives:
-            el = circuit.elements.get(d.source) or next(
-                (e for n, e in circuit.elements.items() if n.lower() == d.source.lower()), None)
-            if el is None:
-                raise InputError(f"case {case.name} drives '{d.source}', which is not an element "
-                                 f"of {self.path}", hint="name a source of the netlist's top level")
-            if el.waveform is None:
-                raise InputError(f"case {case.name} drives '{d.source}', which is not a source")
+            el = self._drive_element(case, circuit, d)
             tt, yy, kind, info[d.source] = _drive_table(case, d, el.kind, smooth_passes)
             circuit.elements[el.name] = replace(
                 el, kind=kind, waveform=Waveform("table", (0.0,), t=tt, y=yy,
@@ -332,7 +482,7 @@ class Problem:
             if probe is None:
                 raise InputError(f"case {case.name}: probe '{s.probe}' (compared with column "
                                  f"'{s.column}') is not a signal of {self.path}",
-                                 case.loc("compare", s.column),
+                                 case.loc("compare", s.column, "probe"),
                                  hint="known signals: " + ", ".join(res.names[:15]) + " ...")
             measured[s.column] = case.meas.columns[s.column][keep]
             simulated[s.column] = np.asarray(res[probe], dtype=float)
@@ -373,24 +523,27 @@ class Problem:
         return np.concatenate([case_residual(r, self.weights, self.metric, len(runs))
                                for r in runs])
 
-    def check(self, x: Sequence[float] | None = None) -> list[str]:
-        """Checks that need the model, run once before a comparison or fit: each compared
-        column's unit header against its probe's unit, each drive column's unit against its
-        source, and the sample rate against the simulated signal.  A waveform-compared column
+    def check(self, x: Sequence[float] | None = None,
+              progress: "Callable[[], None] | None" = None) -> list[str]:
+        """Checks that need a simulation, run once before a comparison: the sample rate
+        against the simulated signal (units and probes are checked earlier, by
+        :meth:`validate`).  ``progress()`` is called after each case's simulation.  A
+        waveform-compared column
         (force, other) needs 20 samples per period of the frequency below which 99 % of the
         simulated signal's (mean-free) power lies; an RMS-compared one (voltage) only
         3 per period of its fundamental (the RMS of a sampled periodic signal is right
         without resolving its shape, unless the sampling is synchronous).  Returns notes."""
-        from ..measure.data import check_rate, check_unit
+        from ..measure.data import check_rate
 
         notes = []
         p = self.values_of(x)
         for k, case in enumerate(self.cases):
             run = self.simulate(k, p)
+            if progress is not None:
+                progress()
             for col, probe in run.probes.items():
-                check_unit(case.meas, col, run.units.get(col), f"probe {probe}")
                 y = run.simulated[col] - np.mean(run.simulated[col])
-                if len(y) < 8 or not np.any(y):
+                if len(y) < 8 or not np.all(np.isfinite(y)) or not np.any(y):
                     continue
                 spec = np.abs(np.fft.rfft(y)) ** 2
                 freqs = np.fft.rfftfreq(len(y), float(np.median(np.diff(run.t))))
@@ -402,21 +555,10 @@ class Problem:
                 check_rate(case.meas, col, f_sig, need)
                 notes.append(f"case {case.name}: {col} needs {need} samples per period of "
                              f"{f_sig:.3g} Hz; sampled at {case.meas.rate:.4g} Hz")
-            from .. import api
-
-            circuit = api.parses(self.text, name=self.path, params={**case.params, **p})
-            for d in case.drives:
-                el = next((e for n, e in circuit.elements.items()
-                           if n.lower() == d.source.lower()), None)
-                if el is None:
-                    continue          # simulate() has reported it
-                disp = d.derivative != "none" or el.kind in DERIVATIVE_KINDS
-                unit = DRIVE_UNITS.get((el.kind, disp))
-                if unit:
-                    check_unit(case.meas, d.column, unit, f"source {el.name}")
         return notes
 
-    def estimate_offsets(self, x: Sequence[float] | None = None, max_shift: float = 0.05) -> dict:
+    def estimate_offsets(self, x: Sequence[float] | None = None, max_shift: float = 0.05,
+                         progress: "Callable[[], None] | None" = None) -> dict:
         """Estimate, per case with ``[offset] estimate = true``, the constant time offset of the
         measured channels against the model (from the first force column, else the first
         compared one) at parameters ``x``; keep cases with a given value at that value."""
@@ -428,6 +570,8 @@ class Problem:
                 self.offsets[case.name] = float(case.offset_value or 0.0)
                 continue
             run = self.simulate(k, p, offset=0.0)
+            if progress is not None:
+                progress()
             col = next((c for c, r in run.roles.items() if r == "force"), next(iter(run.roles)))
             self.offsets[case.name] = float(estimate_offset(run.t, run.measured[col],
                                                             run.simulated[col], max_shift))

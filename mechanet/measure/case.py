@@ -7,22 +7,30 @@ methods, the compare window against the record, and that every column used exist
 scanning the text: tomllib gives positions only for syntax errors).  What needs the netlist
 (probe names, units of probes and sources) is checked by the caller with
 :func:`~mechanet.measure.data.check_unit` and :func:`~mechanet.measure.data.check_rate`.
+
+A compared column must carry a signal in the compare window (:func:`check_channels`): a dead
+channel (all zero), or one whose RMS is not finite, has no fitness term (the term divides by
+the measured RMS) and is refused when the case is loaded, naming the case file's line and
+the CSV column.  A Savitzky-Golay derivative window must fit the record in samples; one
+spanning fewer samples than its polynomial order needs is widened, with a warning.
 """
 from __future__ import annotations
 
 import math
 import re
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import InputError, Loc
+from ..errors import InputError, InputWarning, Loc
 from ..netlist.values import fmt, read_value
 from .data import Measurement, MeasurementError, load_csv, read_unit, require_columns
-from .derivative import FilterInfo, differentiate
+from .derivative import FilterInfo, differentiate, savgol_plan
+from .metrics import rms
 
 ROLES = ("force", "voltage", "other")
 DERIVATIVES = ("savgol", "spline", "none")
@@ -273,7 +281,42 @@ def load_case(path: str | Path, min_samples: int | None = None) -> Case:
     signals = _signals(r, doc.get("compare", None), meas)
     window = _window(r, doc.get("window", None), meas)
     estimate, value = _offset(r, doc.get("offset", None))
-    return Case(name, path, meas, params, drives, signals, window, estimate, value, r.locs)
+    case = Case(name, path, meas, params, drives, signals, window, estimate, value, r.locs)
+    check_channels(case)
+    return case
+
+
+def check_channels(case: Case) -> None:
+    """Refuse a compared column that cannot give a finite fitness term, at the case file's
+    ``[compare.COLUMN]`` line, naming the CSV file and column: in the compare window a sample
+    that is NaN or infinite, an RMS of 0 (a dead channel: every term divides by the measured
+    RMS, so it would be inf, or, summed as finite terms only, vanish) or an RMS that is not
+    finite.  The RMS is computed scaled (``metrics.rms``), so large values are fine."""
+    meas = case.meas
+    mask = case.window_mask()
+    span = f"the compare window {fmt(case.window[0])} to {fmt(case.window[1])} s"
+    for s in case.signals:
+        y = meas.columns[s.column][mask]
+        where = f"column '{s.column}' of {meas.path} (header at {meas.loc(s.column)})"
+        bad = np.flatnonzero(~np.isfinite(y))
+        if bad.size:
+            t_bad = meas.t[mask][bad[0]]
+            raise MeasurementError(
+                f"compared {where} has {bad.size} NaN or infinite sample(s) in {span}, the "
+                f"first at t = {fmt(t_bad)} s", case.loc("compare", s.column),
+                "fill or cut the record: a fitness term needs finite samples")
+        value = rms(y)
+        if value == 0:
+            raise MeasurementError(
+                f"compared {where} is 0 at every sample in {span}: a dead channel (RMS 0) has "
+                f"no {s.role} term, every term divides by the measured RMS",
+                case.loc("compare", s.column),
+                f"check the sensor and the column, or remove [compare.{s.column}] from "
+                f"{case.path.name}")
+        if not math.isfinite(value):
+            raise MeasurementError(
+                f"compared {where}: its RMS in {span} is not a finite number ({value})",
+                case.loc("compare", s.column), "check the column's values and units")
 
 
 def _params(r: _Reader, table: Any) -> dict[str, float]:
@@ -325,8 +368,34 @@ def _drives(r: _Reader, table: Any, meas: Measurement) -> list[Drive]:
         if not 1 <= order <= 5:
             raise r.error(keys + ("order",), f"derivative order must be 1 to 5, got {order}",
                           "order = 3 is usual")
+        if method == "savgol":
+            _savgol_fits(r, keys, meas, column, window, order)
         out.append(Drive(src, column, method, window, order, r.loc(*keys)))
     return out
+
+
+def _savgol_fits(r: _Reader, keys: tuple[str, ...], meas: Measurement, column: str,
+                 window: float, order: int) -> None:
+    """The Savitzky-Golay window in samples against the record: longer than the samples it
+    filters (a non-uniform record is resampled to its median step, which may give fewer
+    samples than the file has) is an error; fewer samples than an order-``order`` polynomial
+    needs is widened to that (what the filter does), said as a warning."""
+    asked, used, size = savgol_plan(meas.t, window, order)
+    dt = meas.dt
+    at = r.loc(*keys, "window")          # the [drive.X] line when the default is used
+    if used > size:
+        raise MeasurementError(
+            f"derivative window {fmt(window)} s is {used} samples at the median step "
+            f"{fmt(dt)} s of {meas.path.name}, more than the {size} samples it filters"
+            + ("" if size == meas.t.size else " (the record resampled to a uniform grid)"),
+            at, "shorten the window: a few ms to tens of ms is usual")
+    least = order + 2 + (order % 2 == 0)
+    if used == least and asked + (1 - asked % 2) < least:
+        warnings.warn(InputWarning(
+            f"derivative window {fmt(window)} s spans {asked} sample{'s' * (asked != 1)} of "
+            f"column '{column}' ({meas.path.name} is sampled every {fmt(dt)} s); widened to "
+            f"{used} samples ({fmt(used * dt)} s), the fewest an order-{order} Savitzky-Golay "
+            f"fit needs (a lower cut-off than asked for)", at), stacklevel=2)
 
 
 def _signals(r: _Reader, table: Any, meas: Measurement) -> list[Signal]:

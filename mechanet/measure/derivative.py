@@ -99,10 +99,23 @@ def noise_sigma(y: np.ndarray) -> float:
 
 
 def _sg_length(dt: float, window: float, order: int) -> int:
-    n = int(round(window / dt))
+    ratio = window / dt
+    n = int(round(ratio)) if math.isfinite(ratio) else 2 ** 62     # (no record is that long)
     n += 1 - n % 2                           # odd: a centred window
     least = order + 2 + (order % 2 == 0)     # the smallest odd number >= order + 2
     return max(n, least)
+
+
+def savgol_plan(t: np.ndarray, window: float, order: int) -> tuple[int, int, int]:
+    """How a Savitzky-Golay filter of ``window`` [s] and ``order`` fits the samples ``t`` [s]:
+    (samples the window spans at the median step, round(window/dt); samples used: that made
+    odd and at least ``order + 2``; samples of the grid filtered: ``t`` itself, or the
+    uniform grid a non-uniform record is resampled to).  The filter needs used <= grid."""
+    t = np.asarray(t, dtype=float)
+    dt, uniform = uniform_step(t)
+    asked = int(round(window / dt)) if math.isfinite(window / dt) else t.size + 1
+    grid = t.size if uniform else int(round((t[-1] - t[0]) / dt)) + 1
+    return asked, _sg_length(dt, window, order), grid
 
 
 def _fir_cutoff(coeffs: np.ndarray, dt: float, deriv: int) -> float | None:
@@ -208,10 +221,11 @@ def _make_filter(t: np.ndarray, y: np.ndarray, method: str, window: float, order
         raise ValueError("t and y must be 1-D arrays of the same length (at least 3 samples)")
     dt, uniform = uniform_step(t)
     if method == "savgol":
-        n = _sg_length(dt, window, order)
-        if n > t.size:
+        _, n, size = savgol_plan(t, window, order)
+        if n > size:
             raise ValueError(f"Savitzky-Golay window of {n} samples ({n * dt:.4g} s) is longer "
-                             f"than the signal ({t.size} samples)")
+                             f"than the signal ({size} samples"
+                             + ("" if uniform else " on its uniform grid") + ")")
         coeffs = savgol_coeffs(n, order, deriv=deriv, delta=dt, use="conv")
         info = FilterInfo("savgol", deriv, dt, n, n * dt, order, _fir_cutoff(coeffs, dt, deriv),
                           resampled=not uniform)

@@ -12,6 +12,11 @@ mean; the simulated signal is brought onto that grid by linear interpolation
   and a voltage (RMS) term |(RMS(V_sim) - RMS(V_exp)) / RMS(V_exp)|, combined as
   e = (1/N) sum over cases of [b1 * force term + b2 * voltage term] (:func:`fitness`).
 * :func:`estimate_offset`: a constant time offset by cross-correlation.
+
+RMS values and norms are computed scaled by the largest magnitude (:func:`rms`,
+:func:`scaled_norm`), so measured values near 1e160 give their true RMS, not an overflow to
+inf that would turn a term into 0 or NaN; a residual that does overflow gives inf, which the
+callers treat as a failed candidate, never as a term to drop.
 """
 from __future__ import annotations
 
@@ -30,10 +35,40 @@ def _arr(x) -> np.ndarray:
     return np.asarray(x, dtype=float)
 
 
+def _scaled(x: np.ndarray) -> tuple[float, np.ndarray | None]:
+    """(largest magnitude, x divided by it); (m, None) when m is 0 or not finite."""
+    m = float(np.max(np.abs(x))) if x.size else 0.0
+    if m == 0.0 or not math.isfinite(m):
+        return m, None
+    return m, x / m
+
+
 def rms(x: np.ndarray) -> float:
-    """Root mean square of the samples [unit of x]."""
-    x = _arr(x)
-    return float(np.sqrt(np.mean(x * x))) if x.size else math.nan
+    """Root mean square of the samples [unit of x], computed as max|x| * rms(x / max|x|) so
+    that samples beyond 1e154 do not overflow when squared.  nan for no samples or a NaN
+    sample, inf for an infinite one."""
+    x = _arr(x).ravel()
+    if not x.size:
+        return math.nan
+    m, y = _scaled(x)
+    if y is None:
+        return m            # 0, inf or nan
+    return m * math.sqrt(float(np.mean(y * y)))
+
+
+def scaled_norm(x: np.ndarray) -> float:
+    """Euclidean norm [unit of x], computed scaled like :func:`rms` (0 for no samples)."""
+    x = _arr(x).ravel()
+    m, y = _scaled(x)
+    if y is None:
+        return m
+    return m * math.sqrt(float(np.sum(y * y)))
+
+
+def _diff(sim: np.ndarray, meas: np.ndarray) -> np.ndarray:
+    """sim - meas; an overflow gives inf (a failed comparison the ratio reports as inf)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return sim - meas
 
 
 def _pair(sim, meas) -> tuple[np.ndarray, np.ndarray]:
@@ -45,6 +80,10 @@ def _pair(sim, meas) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _ratio(num: float, den: float) -> float:
+    """num / den for den > 0 (inf / inf is inf: a non-finite numerator is a failure);
+    0 / 0 = 0, x / 0 = inf."""
+    if not math.isfinite(num) or not math.isfinite(den):
+        return math.inf if not (math.isnan(num) or math.isnan(den)) else math.nan
     return num / den if den > 0 else (0.0 if num == 0 else math.inf)
 
 
@@ -65,7 +104,7 @@ def on_grid(t_grid: np.ndarray, t_sim: np.ndarray, y_sim: np.ndarray,
 def nrmse(sim: np.ndarray, meas: np.ndarray) -> float:
     """RMS(sim - meas) / RMS(meas): the RMS of the residual over the RMS of the measurement."""
     sim, meas = _pair(sim, meas)
-    return _ratio(rms(sim - meas), rms(meas))
+    return _ratio(rms(_diff(sim, meas)), rms(meas))
 
 
 def rms_ratio(sim: np.ndarray, meas: np.ndarray) -> float:
@@ -77,7 +116,7 @@ def rms_ratio(sim: np.ndarray, meas: np.ndarray) -> float:
 def peak_error(sim: np.ndarray, meas: np.ndarray) -> float:
     """max |sim - meas| / max |meas|."""
     sim, meas = _pair(sim, meas)
-    return _ratio(float(np.max(np.abs(sim - meas))), float(np.max(np.abs(meas))))
+    return _ratio(float(np.max(np.abs(_diff(sim, meas)))), float(np.max(np.abs(meas))))
 
 
 def force_term(sim: np.ndarray, meas: np.ndarray) -> float:
@@ -190,9 +229,14 @@ def estimate_offset(t: np.ndarray, y_meas: np.ndarray, y_sim: np.ndarray,
     if k < 1 or 2 * k >= t.size - 2:
         raise ValueError(f"max_shift {max_shift:g} s must be at least one sample and less than "
                          "half the record")
-    s = s - s.mean()                     # (keeps the cumulative sums below well scaled)
+    # means removed and each signal divided by its largest magnitude (a Pearson correlation
+    # is scale-free): the cumulative sums of squares below stay well scaled and cannot
+    # overflow for large measured values
+    s = s - s.mean()
+    s = s / (float(np.max(np.abs(s))) or 1.0)
     core = m[k:t.size - k]
     core = core - core.mean()
+    core = core / (float(np.max(np.abs(core))) or 1.0)
     n = core.size
     # c[j] = sum_i core[i] * s[i + j]: the measurement lags the model by k - j samples.  Each
     # lag is a Pearson correlation: the model segment's own mean and energy are removed, so a

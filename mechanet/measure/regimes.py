@@ -26,6 +26,8 @@ squared residual much larger than the share of time is the evidence a diagnosis 
 """
 from __future__ import annotations
 
+import math
+
 from typing import Mapping, NamedTuple
 
 import numpy as np
@@ -193,6 +195,12 @@ def error_by_regime(residual: np.ndarray, measured: np.ndarray,
     m = np.asarray(measured, dtype=float)
     if r.shape != m.shape:
         raise ValueError("residual and measured differ in length")
+    # every number below is a ratio: both divided by one scale, large values (1e160 N) do
+    # not overflow when squared
+    scale = max(float(np.max(np.abs(m))) if m.size else 0.0,
+                float(np.max(np.abs(r))) if r.size else 0.0)
+    if math.isfinite(scale) and scale > 0:
+        r, m = r / scale, m / scale
     r2 = r * r
     total = float(np.sum(r2))
     rows = []

@@ -31,8 +31,13 @@ def new_figure(size: tuple[float, float], dpi: int):
 
 
 def save_png(fig, path: str | Path) -> Path:
+    """Write ``fig`` as a PNG at ``path`` atomically (temporary name, then rename), so that a
+    run killed while plotting leaves no truncated image under the final name."""
+    from ..outputs import atomic_write
+
     path = Path(path)
-    fig.savefig(path, format="png")
+    with atomic_write(path, "wb") as fh:
+        fig.savefig(fh, format="png")
     return path
 
 
@@ -148,7 +153,7 @@ def fitness_history(path: str | Path,
         y = 100 * np.asarray(vals, dtype=float)
         if y.size == 0:
             continue
-        keep = y > 0          # a log axis cannot show 0
+        keep = np.isfinite(y) & (y > 0)   # a log axis shows neither 0 nor a failed (+inf) one
         ax.plot(np.arange(1, y.size + 1)[keep], y[keep], color=colors[n % len(colors)],
                 lw=1.2, marker="." if y.size < 200 else None, label=label)
     ax.set_yscale("log")
