@@ -37,10 +37,13 @@ class Terminated(KeyboardInterrupt):
         return "terminated (SIGTERM)"
 
 
-def _pdeathsig(sig: int = signal.SIGKILL) -> bool:
-    """Linux: have the kernel send ``sig`` to this process when its parent dies."""
+def _pdeathsig(sig: int | None = None) -> bool:
+    """Linux: have the kernel send ``sig`` (default SIGKILL) to this process when its parent
+    dies."""
     if not sys.platform.startswith("linux"):
         return False
+    if sig is None:
+        sig = signal.SIGKILL          # (no SIGKILL on Windows: looked up here, not at import)
     try:
         import ctypes
 
