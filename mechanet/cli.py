@@ -320,9 +320,16 @@ def cmd_reduce(args) -> int:
                "dropped": [{"element": n, "share": s} for n, s in red.dropped],
                "warnings": red.warnings}
     if args.check:
+        from .outputs import retire
         from .reduction.check import compare, report_lines
 
-        comps = compare(circuit, red.circuit, jit=True if args.jit else None)
+        try:
+            comps = compare(circuit, red.circuit, jit=True if args.jit else None)
+        except (Exception, KeyboardInterrupt) as exc:
+            # the --json of an earlier reduction would be read as this one's check
+            if args.json and retire(args.json):
+                exc.mechanet_notes = [f"removed stale {args.json} from an earlier run"]
+            raise
         for line in report_lines(comps):
             print(line)
         summary["check"] = [{"label": c.label, "signal": c.signal, "nrmse": c.nrmse,
