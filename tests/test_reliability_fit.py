@@ -356,3 +356,18 @@ def test_every_option_of_compare_fit_diagnose_has_help(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "at least 5" in text and "default 30" in text and "default 200" in text
     assert "--restart" in text
+
+
+def test_spline_derivative_of_huge_values_is_scaled_not_an_overflow(case):
+    """A spline drive of a column near 1e160: the smoothing factor (a sum of squares) was an
+    OverflowError (exit 3); fitted on the column divided by a power of two it is the same
+    spline, scaled."""
+    from mechanet.measure.data import load_csv
+    from mechanet.measure.derivative import differentiate
+
+    m = load_csv(case.with_suffix(".csv"))
+    x = m.columns["x"]
+    ref, info = differentiate(m.t, x, "spline", 0.02, 3)
+    big, info_big = differentiate(m.t, 1e160 * x, "spline", 0.02, 3)
+    assert np.all(np.isfinite(big)) and info_big.knots == info.knots
+    assert np.allclose(big, 1e160 * ref, rtol=1e-9, atol=1e-9 * 1e160 * np.max(np.abs(ref)))

@@ -298,9 +298,15 @@ class Problem:
     @property
     def cases(self) -> list:
         if self._cases is None:
+            import warnings
+
+            from ..errors import InputWarning
             from ..measure.case import load_case
 
-            self._cases = [load_case(p) for p in self.case_paths]
+            # reloaded in a worker: the main process has said its warnings already
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", InputWarning)
+                self._cases = [load_case(p) for p in self.case_paths]
         return self._cases
 
     def validate(self) -> None:

@@ -145,7 +145,7 @@ class _Filter:
     coeffs: np.ndarray | None = None     # FIR (Savitzky-Golay or central) coefficients
     grid: np.ndarray | None = None       # uniform grid when resampled
     knots: np.ndarray | None = None      # spline interior knots (from the measured signal)
-    fitted: tuple[np.ndarray, object] | None = None   # (y, spline) already fitted to y
+    fitted: tuple[np.ndarray, object, float] | None = None  # (y, spline of y/scale, scale)
 
     def apply(self, y: np.ndarray) -> np.ndarray:
         i = self.info
@@ -156,12 +156,13 @@ class _Filter:
             return np.interp(self.t, g, out) if self.grid is not None else out
         if i.method == "spline":
             if self.fitted is not None and self.fitted[0] is y:
-                spl = self.fitted[1]
+                spl, scale = self.fitted[1], self.fitted[2]
             else:
                 # another signal (a reference, a noise record) goes through the linear part of
                 # the smoother: the least-squares spline on the knots chosen for the measurement
-                spl = LSQUnivariateSpline(self.t, y, self.knots, k=i.order)
-            return spl.derivative()(self.t) if i.deriv else spl(self.t)
+                scale = _pow2_scale(y)
+                spl = LSQUnivariateSpline(self.t, np.asarray(y) / scale, self.knots, k=i.order)
+            return scale * (spl.derivative()(self.t) if i.deriv else spl(self.t))
         if i.deriv:
             return np.gradient(y, self.t)
         return np.array(y, dtype=float, copy=True)
@@ -173,6 +174,15 @@ class _Filter:
         if self.info.method == "spline":   # one seeded noise record through the spline
             return _rms(self.apply(np.random.default_rng(0).normal(0.0, sigma, self.t.size)))
         return sigma
+
+
+def _pow2_scale(y: np.ndarray) -> float:
+    """A power of two near max|y| (1 for an all-zero or non-finite y): dividing by it is
+    exact, and brings the values near 1."""
+    m = float(np.max(np.abs(y))) if np.size(y) else 0.0
+    if m == 0.0 or not math.isfinite(m):
+        return 1.0
+    return math.ldexp(1.0, math.frexp(m)[1])
 
 
 def _rms(x: np.ndarray) -> float:
@@ -236,17 +246,21 @@ def _make_filter(t: np.ndarray, y: np.ndarray, method: str, window: float, order
         return _Filter(info, t, coeffs=coeffs, grid=grid)
     if method == "spline":
         k = int(min(max(order, 1), 5))
-        sigma = noise_sigma(y)
-        s = t.size * sigma ** 2
+        # fitted to y / 2^e (exact in floating point, so the fit is the same bits scaled):
+        # the smoothing factor, a sum of squares, cannot overflow for large values
+        scale = _pow2_scale(y)
+        ys = y / scale
+        sigma = noise_sigma(ys)
+        s = t.size * sigma * sigma
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            spl = UnivariateSpline(t, y, k=k, s=s)
+            spl = UnivariateSpline(t, ys, k=k, s=s)
         knots = spl.get_knots()[1:-1]
         note = "; ".join(str(w.message).strip().splitlines()[0] for w in caught)
-        info = FilterInfo("spline", deriv, dt, order=k, noise_sigma=sigma, smoothing=s,
-                          knots=len(knots), cutoff_hz=_spline_cutoff(t, knots, k, deriv),
-                          note=note)
-        return _Filter(info, t, knots=knots, fitted=(y, spl))
+        info = FilterInfo("spline", deriv, dt, order=k, noise_sigma=sigma * scale,
+                          smoothing=s * scale * scale, knots=len(knots),
+                          cutoff_hz=_spline_cutoff(t, knots, k, deriv), note=note)
+        return _Filter(info, t, knots=knots, fitted=(y, spl, scale))
     if deriv:
         coeffs = np.array([1.0, 0.0, -1.0]) / (2 * dt)
         info = FilterInfo("central", 1, dt, cutoff_hz=_fir_cutoff(coeffs, dt, 1),
