@@ -218,6 +218,24 @@ def test_a_non_finite_term_makes_the_fitness_inf(case):
     assert rms(np.full(10, 1e200)) == pytest.approx(1e200)
 
 
+def test_polish_from_a_failed_start_is_a_failed_run_not_a_bug():
+    """A least-squares polish or refit whose start does not simulate: scipy raised ValueError
+    (exit 3); now a SimulationError, which diagnose's refits skip like any failed start."""
+    from mechanet.errors import SimulationError
+    from mechanet.identify.identifiability import polish
+
+    with pytest.raises(SimulationError, match="not finite at the start"):
+        polish(lambda x: np.array([np.nan, x[0]]), [0.5], [0.0], [1.0])
+    calls = []
+
+    def res(x):
+        calls.append(x.copy())
+        return np.array([x[0] - 0.3])
+    x, _, _ = polish(res, [0.5], [0.0], [1.0])
+    assert x[0] == pytest.approx(0.3)
+    assert sum(np.array_equal(c, [0.5]) for c in calls) == 1     # the start evaluated once
+
+
 # ------------------------------------------------------------------ 3. internal errors
 
 def test_all_zero_voltage_column_is_an_input_error(case, capsys):

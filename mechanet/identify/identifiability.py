@@ -270,5 +270,19 @@ def polish(residual: Residual, x0: ArrayLike, lo: ArrayLike, hi: ArrayLike,
     lo_a = np.asarray(lo, dtype=float)
     hi_a = np.asarray(hi, dtype=float)
     x0_a = np.clip(np.asarray(x0, dtype=float), lo_a, hi_a)
-    res = least_squares(residual, x0_a, bounds=(lo_a, hi_a), method="trf", **kw)
+    r0 = np.asarray(residual(x0_a), dtype=float)
+    if not np.all(np.isfinite(r0)):
+        # scipy would raise ValueError here (later non-finite points only shrink its step):
+        # a candidate whose simulation fails at the start is a failed run, not a bug
+        raise SimulationError("the residuals are not finite at the start of the "
+                              "least-squares polish (a simulation failed or diverged there)")
+    first = [x0_a.copy(), r0]
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        if first and np.array_equal(x, first[0]):     # scipy's own first call: reuse it
+            r = first[1]
+            first.clear()
+            return r
+        return residual(x)
+    res = least_squares(fun, x0_a, bounds=(lo_a, hi_a), method="trf", **kw)
     return res.x, float(res.cost), str(res.message)
