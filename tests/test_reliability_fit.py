@@ -351,6 +351,8 @@ def test_checks_that_need_no_simulation_run_before_the_first(case, tmp_path, cap
     assert main(["fit", str(BENCH), "--case", str(case), "--free", "iac=5:1",
                  "-o", str(tmp_path / "f.json")]) == 2
     assert "lo < hi" in capsys.readouterr().err
+    assert main(["diagnose", str(BENCH), "--case", str(case), "--candidates", "nope"]) == 2
+    assert "--candidates: unknown effect(s) nope" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ 9. papercuts

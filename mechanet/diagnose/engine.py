@@ -213,6 +213,11 @@ def diagnose(netlist: str | Path, cases: Sequence, fit_json: str | Path | None =
     metric = metric or "eq8"
     base = Problem(path, cases, free=base_free, weights=weights, jit=jit, netlist_text=text,
                    metric=metric)
+    from .. import api
+
+    # the candidates (and an unknown --candidates name) before the first simulation
+    circuit = api.parses(text, name=path)
+    cands = candidates(circuit, text, path, only)
     xb = [base_vals.get(f.name, 0.0) for f in base_free]
     runs0 = base.runs(xb if base_free else None)
     r0 = base.residuals(xb if base_free else None)
@@ -221,10 +226,6 @@ def diagnose(netlist: str | Path, cases: Sequence, fit_json: str | Path | None =
     ssr0 = float(r0 @ r0)
     bic0, aicc0 = information(ssr0, n_eff, len(base_free))
     evidence = _evidence(runs0)
-    from .. import api
-
-    circuit = api.parses(text, name=path)
-    cands = candidates(circuit, text, path, only)
     say(f"baseline fitness {f0:.4g}; {len(cands)} candidate effect(s); screening")
     jb = _baseline_jacobian(base, xb, r0) if base_free else None
     ranked: list[Ranked] = []
