@@ -200,7 +200,8 @@ def register(sub) -> None:
     p = sub.add_parser("compare", help="simulate measurement cases and compare: metrics, "
                                        "regimes, overlays, hysteresis")
     _common(p, metric_default)
-    p.add_argument("--report", metavar="DIR", help="write PNG plots and compare.json here")
+    p.add_argument("--report", metavar="DIR", help="write PNG plots and compare.json here "
+                   "(created if missing; its parent directory must exist)")
     p.add_argument("--weights", metavar="force=b1,voltage=b2",
                    help="eq. (8) weights (default 0.5, 0.5)")
     p.add_argument("--set", action="append", metavar="NAME=VALUE",
@@ -257,7 +258,8 @@ def register(sub) -> None:
                    help="eq. (8) weights; default: the --fit result's, else 0.5, 0.5")
     p.add_argument("--apply", metavar="OUT.cir",
                    help="write the netlist with the accepted effect added")
-    p.add_argument("--report", metavar="DIR", help="PNG plots of the ranking and residuals")
+    p.add_argument("--report", metavar="DIR", help="ranking.png and diagnosis.json here "
+                   "(created if missing; its parent directory must exist)")
     p.add_argument("--json", metavar="FILE", help="the ranking as JSON (documented in README)")
     p.add_argument("-q", "--quiet", action="store_true",
                    help="no progress lines on stderr")
