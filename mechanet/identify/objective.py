@@ -27,12 +27,15 @@ import re
 import threading
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
 from ..errors import InputError, SimulationError, StructuralError
 from ..measure.metrics import rms as _rms, scaled_norm
+
+if TYPE_CHECKING:
+    from ..solvers import Model, Result
 
 # A drive table is decimated to at most this many samples per second after filtering: the
 # filtered velocity is smooth (cut-off tens of Hz), and every table sample is a solver breakpoint.
@@ -209,7 +212,7 @@ def _drive_kind(case, drive, kind: str) -> str:
     return kind
 
 
-def signal_names(model):
+def signal_names(model: "Model") -> "Result":
     """The signals a transient of ``model`` returns, as a Result without samples (names and
     units; ``probe in result`` and ``result.unit(probe)`` work as on a simulated one), so that
     probes are checked before anything is simulated.  Mirrors ``Model._result``: the outputs,
