@@ -280,6 +280,28 @@ def test_non_uniform_record_with_a_long_window_is_no_internal_error(case, capsys
     assert "internal error" not in err
 
 
+def test_an_offset_that_moves_the_window_out_of_the_record_is_refused(case, capsys):
+    """(found by the fuzzer) [offset] value = 1e9: every compared time clipped to the end of
+    the run, one sample left, an internal error in the regime split; now refused at the
+    value's line.  A short window with an estimated offset searches a quarter of the window
+    instead of 50 ms (which needs 0.2 s of window: before, a ValueError, exit 3)."""
+    text = case.read_text()
+    case.write_text(text + "\n[offset]\nvalue = 1e9\n")
+    assert main(["compare", str(BENCH), "--case", str(case)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{case}:{_line(case, 'value = 1e9')}:")
+    assert "leaves 0 samples of the compare window" in err
+    from mechanet.identify.objective import Problem
+    from mechanet.measure.case import load_case
+
+    case.write_text(text.replace("to = 1.0", "to = 0.3") + "\n[offset]\nestimate = true\n")
+    offsets = Problem(BENCH, [load_case(case)]).estimate_offsets(None)
+    assert abs(offsets["case1"]) <= 0.25 * 198 * 0.5e-3      # 201 samples in the window
+    case.write_text(text.replace("to = 1.0", "to = 0.2049"))
+    assert main(["compare", str(BENCH), "--case", str(case)]) == 2
+    assert "the window holds 10 samples; at least 20 are needed" in capsys.readouterr().err
+
+
 def test_outputs_into_a_missing_directory_or_onto_a_directory_are_refused_first(
         case, tmp_path, capsys, monkeypatch):
     from mechanet.solvers import Model

@@ -481,6 +481,10 @@ class Problem:
             keep_u = np.concatenate([[True], np.diff(ts) > 0])
             ts = ts[keep_u]
             keep[np.flatnonzero(keep)[~keep_u]] = False
+        if ts.size < 3:
+            raise InputError(f"case {case.name}: the time offset {off:g} s leaves {ts.size} "
+                             "compared sample(s) inside the record",
+                             case.loc("offset"), "the offset is a small delay, typically ms")
         tstop = float(t_meas[-1] - t_meas[0])
         res = model.tran(tstop, uic=True, times=ts)
         measured, simulated, roles, probes, units = {}, {}, {}, {}, {}
@@ -582,6 +586,15 @@ class Problem:
             if progress is not None:
                 progress()
             col = next((c for c, r in run.roles.items() if r == "force"), next(iter(run.roles)))
+            # searched within a quarter of the window at most: every lag is then judged on
+            # the same three quarters of the measured samples
+            dt = float(np.median(np.diff(run.t)))
+            shift = min(max_shift, 0.25 * (run.t.size - 3) * dt)
+            if shift < dt:
+                raise InputError(f"case {case.name}: the compare window holds "
+                                 f"{run.t.size} samples, too few to estimate a time offset",
+                                 case.loc("offset", "estimate"),
+                                 "widen the window, or give the offset: value = ... (s)")
             self.offsets[case.name] = float(estimate_offset(run.t, run.measured[col],
-                                                            run.simulated[col], max_shift))
+                                                            run.simulated[col], shift))
         return dict(self.offsets)

@@ -28,7 +28,8 @@ import numpy as np
 
 from ..errors import InputError, InputWarning, Loc
 from ..netlist.values import fmt, read_value
-from .data import Measurement, MeasurementError, load_csv, read_unit, require_columns
+from .data import (MIN_SAMPLES, Measurement, MeasurementError, load_csv, read_unit,
+                   require_columns)
 from .derivative import FilterInfo, differentiate, savgol_plan
 from .metrics import rms
 
@@ -275,12 +276,13 @@ def load_case(path: str | Path, min_samples: int | None = None) -> Case:
         raise r.error(("data",), f"measurement file '{csv_path}' not found",
                       "the path is relative to the case file")
     meas = load_csv(csv_path) if min_samples is None else load_csv(csv_path, min_samples)
+    least = MIN_SAMPLES if min_samples is None else min(MIN_SAMPLES, min_samples)
 
     params = _params(r, doc.get("params", {}))
     drives = _drives(r, doc.get("drive", {}), meas)
     signals = _signals(r, doc.get("compare", None), meas)
-    window = _window(r, doc.get("window", None), meas)
-    estimate, value = _offset(r, doc.get("offset", None))
+    window = _window(r, doc.get("window", None), meas, least)
+    estimate, value = _offset(r, doc.get("offset", None), meas, window, least)
     case = Case(name, path, meas, params, drives, signals, window, estimate, value, r.locs)
     check_channels(case)
     return case
@@ -423,7 +425,8 @@ def _signals(r: _Reader, table: Any, meas: Measurement) -> list[Signal]:
     return out
 
 
-def _window(r: _Reader, table: Any, meas: Measurement) -> tuple[float, float]:
+def _window(r: _Reader, table: Any, meas: Measurement,
+            least: int = MIN_SAMPLES) -> tuple[float, float]:
     t0, t1 = float(meas.t[0]), float(meas.t[-1])
     if table is None:
         return t0, t1
@@ -439,12 +442,18 @@ def _window(r: _Reader, table: Any, meas: Measurement) -> tuple[float, float]:
     if not frm < to:
         raise r.error(("window",), f"window from {fmt(frm)} s is not before to {fmt(to)} s", span)
     n = int(np.count_nonzero((meas.t >= frm) & (meas.t <= to)))
-    if n < 2:
-        raise r.error(("window",), f"the window holds {n} sample{'s' * (n != 1)}", span)
+    if n < least:
+        # the same minimum as a record's: fewer samples cannot hold a period of anything
+        # sampled fast enough to be compared (and the regime split needs a few)
+        raise r.error(("window",), f"the window holds {n} sample{'s' * (n != 1)}; at least "
+                      f"{least} are needed", span)
     return max(frm, t0), min(to, t1)
 
 
-def _offset(r: _Reader, table: Any) -> tuple[bool, float | None]:
+def _offset(r: _Reader, table: Any, meas: Measurement, window: tuple[float, float],
+            least: int = MIN_SAMPLES) -> tuple[bool, float | None]:
+    """A given offset must leave ``least`` samples of the window whose model time t - value
+    lies inside the record (the model runs over the record only: the rest is not compared)."""
     if table is None:
         return False, None
     r.keys(table, ("offset",), _OFFSET_KEYS)
@@ -453,4 +462,14 @@ def _offset(r: _Reader, table: Any) -> tuple[bool, float | None]:
     if estimate and value is not None:
         raise r.error(("offset", "value"), "offset: give either estimate = true or a value, "
                       "not both")
+    if value is not None:
+        t = meas.t[(meas.t >= window[0]) & (meas.t <= window[1])] - value
+        n = int(np.count_nonzero((t >= meas.t[0]) & (t <= meas.t[-1])))
+        if n < least:
+            raise r.error(("offset", "value"), f"offset {fmt(value)} s leaves {n} sample"
+                          f"{'s' * (n != 1)} of the compare window {fmt(window[0])} to "
+                          f"{fmt(window[1])} s inside the record {fmt(meas.t[0])} to "
+                          f"{fmt(meas.t[-1])} s (at t - offset); at least {least} are needed",
+                          "the offset is a small delay between the channels and the model, "
+                          "typically milliseconds")
     return estimate, value
