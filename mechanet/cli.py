@@ -344,7 +344,8 @@ def cmd_sweep(args) -> int:
     """mechanet sweep FILE --param NAME=start:stop:step|v1,v2,... [--param ...] [--jobs N]
     [--scheduler ADDRESS] [-o results.csv] [--jit] [-q]: the netlist's .tran and .meas at every
     point of the grid, one CSV row per point as it finishes; a rerun skips the points already
-    in the CSV.  Exit 1 when a point failed (recorded, the sweep goes on), 2 for bad input."""
+    in the CSV.  Exit 1 when a point failed (recorded, the sweep goes on; a worker process
+    that dies costs its point a retry, a second death marks it failed), 2 for bad input."""
     from .sweeps import Grid, run_sweep
 
     grid = Grid.parse(args.param or [])
@@ -488,11 +489,17 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; returns the exit code.  As the program (``argv`` None: the
+    ``mechanet`` script, ``python -m mechanet``), SIGTERM unwinds like Ctrl-C while the
+    command runs; called with an argument list (from Python) the host's signal handling is
+    left alone."""
     ap = build_parser()
     try:
         args = ap.parse_args(argv)
     except SystemExit as e:
         return EXIT_INPUT if e.code else EXIT_OK
+    import contextlib
+
     from .procs import Terminated, sigterm_raises
 
     def notes(e: BaseException) -> None:
@@ -504,7 +511,7 @@ def main(argv: list[str] | None = None) -> int:
     warnings.showwarning = _show_warning
     try:
         # SIGTERM unwinds like Ctrl-C: worker processes are stopped, partial outputs removed
-        with sigterm_raises():
+        with sigterm_raises() if argv is None else contextlib.nullcontext():
             if hasattr(args, "file") and not Path(args.file).exists():
                 raise InputError(f"no such file: {args.file}")
             return args.func(args)

@@ -33,6 +33,15 @@ only runtime-settable element values, source waveforms or analysis settings re-e
 netlist (milliseconds) and reuses the compiled Model (:func:`rebind`); element parameters
 (``R1.r``) are set with ``Model.set``.  A point is computed by the same code whatever the
 executor, so ``--jobs 1``, ``--jobs N`` and a Dask cluster give the same numbers, bit for bit.
+
+Process faults: each local worker computes one point at a time, so the point of a worker that
+dies (killed, out of memory, a crash in compiled code) is known: it is computed again in a new
+worker, and after :data:`POINT_ATTEMPTS` deaths recorded ``failed`` ("worker process died
+(signal 9, SIGKILL) on each of 2 attempts ...") while the other points go on; on a Dask cluster
+the scheduler's own retries end in ``KilledWorker``, recorded the same way.  Workers end with
+the sweep's process (:func:`mechanet.procs.die_with_parent`).  Rows are appended whole and
+fsync'ed; a last line cut short by a kill is dropped (with a warning) on resume and by
+:func:`load_results`.
 """
 from __future__ import annotations
 
