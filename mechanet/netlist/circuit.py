@@ -121,6 +121,8 @@ class Measure:
     cross: str | None = None  # "rise" | "fall" | "cross"
     cross_n: int | str = 1    # number or "last"
     loc: Loc | None = None
+    # where FROM=, TO=, AT= were written (keys "from", "to", "at"), for messages
+    locs: dict[str, Loc] = field(default_factory=dict, compare=False)
 
 
 @dataclass
@@ -139,6 +141,12 @@ class Circuit:
     # node (lower case, as used everywhere above) -> spelling of its first appearance, for
     # messages and the writer; nodes missing here are spelled as their key
     node_names: dict[str, str] = field(default_factory=dict)
+    # Where things were written, for messages about them that come after elaboration (a run
+    # that cannot start): each probe of ``probes`` (first request), each ``options`` key, and
+    # the top-level ``.end`` card (None when the deck has none).
+    probe_locs: dict[str, Loc] = field(default_factory=dict, compare=False)
+    option_locs: dict[str, Loc] = field(default_factory=dict, compare=False)
+    end_loc: Loc | None = field(default=None, compare=False)
 
     @property
     def nodes(self) -> list[str]:

@@ -148,6 +148,7 @@ class Elaborator:
             if c.name != "tran":
                 getattr(self, "_" + c.name)(c, env)
         self.circuit.node_names = dict(self.node_spelling)
+        self.circuit.end_loc = getattr(self.deck, "end", None)
         return self.circuit
 
     # ----------------------------------------------------------- collection
@@ -296,15 +297,16 @@ class Elaborator:
                scope: _Scope, what: str) -> list[str]:
         if len(pos) < n:
             at = pos[-1].loc if pos else card.name.loc
-            raise InputError(f"{card.name.text} needs {n} nodes ({what}), found {len(pos)}",
+            raise InputError(f"{_clip(card.name.text)} needs {n} nodes ({what}), found {len(pos)}",
                              at if pos else card.loc,
-                             f"write {card.name.text} " + " ".join(f"n{i + 1}" for i in range(n))
+                             f"write {_clip(card.name.text)} "
+                             + " ".join(f"n{i + 1}" for i in range(n))
                              + " ...")
         out = []
         for it in pos[:n]:
             if not isinstance(it, Word):
                 raise InputError(f"{_q(item_text(it))} is not a node name", it.loc,
-                                 f"{card.name.text} needs {n} nodes first")
+                                 f"{_clip(card.name.text)} needs {n} nodes first")
             out.append(self._node(it, scope))
         return out
 
@@ -338,14 +340,14 @@ class Elaborator:
             p.wave = list(rest) + list(kvs)
             p.wave_loc = rest[0].loc if rest else card.loc
             if not rest and not kvs:
-                raise InputError(f"{card.name.text} needs a value or waveform", card.loc,
-                                 f"write {card.name.text} n+ n- 5 or ... SIN(0 1 50)")
+                raise InputError(f"{_clip(card.name.text)} needs a value or waveform", card.loc,
+                                 f"write {_clip(card.name.text)} n+ n- 5 or ... SIN(0 1 50)")
             return
         if letter in "FH":
             if not rest or not isinstance(rest[0], Word) or rest[0].kind != "word":
-                raise InputError(f"{card.name.text} needs the name of its controlling "
+                raise InputError(f"{_clip(card.name.text)} needs the name of its controlling "
                                  "voltage source", rest[0].loc if rest else card.loc,
-                                 f"write {card.name.text} n+ n- Vsense gain")
+                                 f"write {_clip(card.name.text)} n+ n- Vsense gain")
             p.refs.append((scope.prefix + rest[0].text, rest[0].loc))
             rest = rest[1:]
         self._params(p, card, rest, kvs, scope, [PRIMITIVE_VALUE.get(letter, "")])
@@ -358,7 +360,8 @@ class Elaborator:
         names = [n for n in positional if n] or [q.name for q in comp.params]
         if len(rest) > len(names):
             extra = rest[len(names)]
-            raise InputError(f"unexpected {_q(item_text(extra))} on {card.name.text}", extra.loc,
+            raise InputError(f"unexpected {_q(item_text(extra))} on "
+                             f"{_clip(card.name.text)}", extra.loc,
                              "write further parameters as name=value" if comp.params else
                              f"{comp.key} takes no value here")
         for nm, it in zip(names, rest):
@@ -377,7 +380,7 @@ class Elaborator:
                                  _hint_close(kv.key.text, known,
                                              "parameters: " + (", ".join(known) or "none")))
             if prm.name in given:
-                raise InputError(f"parameter {prm.name} of {card.name.text} is given twice",
+                raise InputError(f"parameter {prm.name} of {_clip(card.name.text)} is given twice",
                                  kv.key.loc, f"first given at {given[prm.name]}")
             given[prm.name] = kv.key.loc
             p.values.append((prm, self._value(kv.value, scope), kv.value.loc))
@@ -390,21 +393,23 @@ class Elaborator:
             k = kv.key.name.low if isinstance(kv.key, Group) else kv.key.low
             ok = (k == key) if key else (k in comp_for)
             if not ok:
-                raise InputError(f"unexpected {_q(item_text(kv))} on {card.name.text}", kv.loc,
+                raise InputError(f"unexpected {_q(item_text(kv))} on "
+                                 f"{_clip(card.name.text)}", kv.loc,
                                  "write V={expression} or I={expression}" if key is None else
                                  "write VALUE={expression}")
             if found is not None:
-                raise InputError(f"{card.name.text} has two expressions", kv.loc)
+                raise InputError(f"{_clip(card.name.text)} has two expressions", kv.loc)
             found = kv
             if kind is None:
                 kind = comp_for[k]
         if found is None or kind is None:
-            raise InputError(f"{card.name.text} needs V={{expr}} or I={{expr}}", card.loc,
-                             f"write {card.name.text} n+ n- V={{v(a)*2}}")
+            raise InputError(f"{_clip(card.name.text)} needs V={{expr}} or I={{expr}}", card.loc,
+                             f"write {_clip(card.name.text)} n+ n- V={{v(a)*2}}")
         comp = self.reg.COMPONENTS[kind]
         nodes = self._nodes(card, pos, 2, scope, "n+ n-")
         if len(pos) > 2:
-            raise InputError(f"unexpected {_q(item_text(pos[2]))} on {card.name.text}", pos[2].loc)
+            raise InputError(f"unexpected {_q(item_text(pos[2]))} on "
+                             f"{_clip(card.name.text)}", pos[2].loc)
         val = found.value
         if not isinstance(val, Word) or val.kind == "string":
             raise InputError("the expression must be written in braces", val.loc,
@@ -417,26 +422,29 @@ class Elaborator:
                scope: _Scope) -> None:
         nodes = self._nodes(card, pos, 2, scope, "anode cathode")
         if len(pos) < 3 or not isinstance(pos[2], Word) or pos[2].kind != "word":
-            raise InputError(f"{card.name.text} needs a model name", card.loc,
-                             f"write {card.name.text} a k DMOD and .model DMOD D(IS=1e-14)")
+            raise InputError(f"{_clip(card.name.text)} needs a model name", card.loc,
+                             f"write {_clip(card.name.text)} a k DMOD and .model DMOD D(IS=1e-14)")
         mw = pos[2]
         if len(pos) > 3:
-            raise InputError(f"unexpected {_q(item_text(pos[3]))} on {card.name.text}", pos[3].loc)
+            raise InputError(f"unexpected {_q(item_text(pos[3]))} on "
+                             f"{_clip(card.name.text)}", pos[3].loc)
         if kvs:
-            raise InputError(f"unexpected {_q(item_text(kvs[0]))} on {card.name.text}", kvs[0].loc,
+            raise InputError(f"unexpected {_q(item_text(kvs[0]))} on "
+                             f"{_clip(card.name.text)}", kvs[0].loc,
                              "diode parameters go on the .model card")
         model = self.models.get(mw.low)
         if model is None:
             raise InputError(f"no .model {_q(mw.text)}", mw.loc,
                              _hint_close(mw.text, [m.name.text for m in self.models.values()],
-                                         f"add .model {mw.text} D(IS=1e-14 N=1)"))
+                                         f"add .model {_clip(mw.text)} D(IS=1e-14 N=1)"))
         typ = model.type.low
         if typ == "d":
             comp = self.reg.by_letter("D")
         elif typ == "dsw":
             comp = self.reg.COMPONENTS["sdiode"]
         else:
-            raise InputError(f"model {_q(model.name.text)} has type {model.type.text}, not a diode",
+            raise InputError(f"model {_q(model.name.text)} has type "
+                             f"{_clip(model.type.text)}, not a diode",
                              mw.loc, "D elements use .model NAME D(...) or DSW(...)")
         p = self._new_element(card, scope, comp, nodes, SPICE_LINE)
         p.model = mw
@@ -462,7 +470,7 @@ class Elaborator:
             words = [it for it in pos if isinstance(it, Word) and it.kind == "word"
                      and not is_literal(it.text)]
             if not words:
-                raise InputError(f"{card.name.text} names no subcircuit or component",
+                raise InputError(f"{_clip(card.name.text)} names no subcircuit or component",
                                  card.loc, "write Xname nodes... subckt_or_component k=v ...")
             w = words[-1]
             keys = [c.keyword for c in self.reg.COMPONENTS.values() if c.keyword]
@@ -478,18 +486,19 @@ class Elaborator:
         given = pos[:ref_i]
         if len(given) < nmin or len(given) > nports:
             want = f"{nmin}" if nmin == nports else f"{nmin} to {nports}"
-            raise InputError(f"{card.name.text}: {comp.keyword} has {want} "
+            raise InputError(f"{_clip(card.name.text)}: {comp.keyword} has {want} "
                              f"port{'s' if nports > 1 else ''} ("
                              + " ".join(p.name + ("?" if p.default is not None else "")
                                         for p in comp.ports)
                              + f") but {len(given)} node{'s' if len(given) != 1 else ''} "
                              "given", ref.loc,
-                             f"write {card.name.text} " + " ".join(p.name for p in comp.ports)
+                             f"write {_clip(card.name.text)} "
+                             + " ".join(p.name for p in comp.ports)
                              + f" {comp.keyword} ...")
         nodes = self._nodes(card, given, len(given), scope, "")
         for port in comp.ports[len(given):]:
             if port.default is None:  # pragma: no cover - min_ports counts these
-                raise InputError(f"{card.name.text}: port {port.name} is required", ref.loc)
+                raise InputError(f"{_clip(card.name.text)}: port {port.name} is required", ref.loc)
             nodes.append(port.default if port.default != "0" else GROUND)
         p = self._new_element(card, scope, comp, nodes, X_LINE)
         after = pos[ref_i + 1:]
@@ -500,9 +509,11 @@ class Elaborator:
             p.wave = list(after) + wave_kvs
             p.wave_loc = after[0].loc if after else ref.loc
             if not after and not wave_kvs:
-                raise InputError(f"{card.name.text}: the {comp.keyword} source needs a value or "
+                raise InputError(f"{_clip(card.name.text)}: the {comp.keyword} source needs "
+                                 "a value or "
                                  "waveform", ref.loc,
-                                 f"write {card.name.text} n {comp.keyword} 10 or SIN(0 1 50)")
+                                 f"write {_clip(card.name.text)} n {comp.keyword} 10 or "
+                                 "SIN(0 1 50)")
             self._params(p, card, [], param_kvs, scope, [])
         else:
             self._params(p, card, after, kvs, scope, [])
@@ -512,7 +523,8 @@ class Elaborator:
                   scope: _Scope) -> None:
         if after:
             raise InputError(f"unexpected {_q(item_text(after[0]))} after subcircuit name "
-                             f"{sub.name.text}", after[0].loc, "write parameters as name=value")
+                             f"{_clip(sub.name.text)}", after[0].loc,
+                             "write parameters as name=value")
         if sub.name.low in scope.stack:
             chain = [s for s in scope.stack[scope.stack.index(sub.name.low):]] + [sub.name.low]
             raise InputError("recursive subcircuit: " + " -> ".join(chain), ref.loc,
@@ -520,12 +532,12 @@ class Elaborator:
         if len(scope.stack) >= MAX_SUBCKT_DEPTH:
             raise InputError("subcircuits nested too deeply", ref.loc)
         if len(given) != len(sub.ports):
-            raise InputError(f"{card.name.text}: subcircuit {sub.name.text} has "
+            raise InputError(f"{_clip(card.name.text)}: subcircuit {_clip(sub.name.text)} has "
                              f"{len(sub.ports)} port{'s' if len(sub.ports) != 1 else ''} ("
                              + " ".join(p.text for p in sub.ports)
                              + f") but {len(given)} node{'s' if len(given) != 1 else ''} given",
                              ref.loc,
-                             f"see .subckt {sub.name.text} at {sub.loc}")
+                             f"see .subckt {_clip(sub.name.text)} at {sub.loc}")
         nodes = self._nodes(card, given, len(given), scope, "")
         text = card.name.text
         full = scope.prefix + text
@@ -537,7 +549,8 @@ class Elaborator:
         for kv in kvs:
             if not isinstance(kv.key, Word) or kv.key.low not in declared:
                 keyname = item_text(kv.key)
-                raise InputError(f"subcircuit {sub.name.text} has no parameter {_q(keyname)}",
+                raise InputError(f"subcircuit {_clip(sub.name.text)} has no parameter "
+                                 f"{_q(keyname)}",
                                  kv.key.loc, _hint_close(keyname, [d.name for d in sub.params],
                                                          "declared: " + (" ".join(
                                                              d.name for d in sub.params)
@@ -577,7 +590,7 @@ class Elaborator:
             for name, loc in p.refs:
                 el = self.el_lower.get(name.lower())
                 if el is None or el.kind == "__instance__":
-                    raise InputError(f"{p.el.name}: no element {_q(name)} to sense", loc,
+                    raise InputError(f"{_clip(p.el.name)}: no element {_q(name)} to sense", loc,
                                      _hint_close(name, [e.name for e in self.circuit.elements
                                                         .values()],
                                                  "F and H sense the current of a voltage "
@@ -598,7 +611,7 @@ class Elaborator:
         try:
             return prm.unit_for(dom)
         except KeyError:
-            raise InputError(f"{p.el.name}: a {p.comp.key} has no meaning on a {dom} node",
+            raise InputError(f"{_clip(p.el.name)}: a {p.comp.key} has no meaning on a {dom} node",
                              loc, "use a component of that domain") from None
 
     def _finish(self, p: _Pending) -> None:
@@ -618,7 +631,7 @@ class Elaborator:
                 if bad:
                     loc = next((lc for q, _, lc in p.values if q.name == prm.name), el.loc)
                     utext = prm.unit_text(dom)
-                    raise InputError(f"parameter {prm.name} of {el.name} = {fmt(v)}"
+                    raise InputError(f"parameter {prm.name} of {_clip(el.name)} = {fmt(v)}"
                                      f"{' ' + utext if utext != '1' else ''} {bad}", loc,
                                      prm.doc or f"give {prm.name} a value that {bad}")
             elif prm.default is not None:
@@ -626,7 +639,7 @@ class Elaborator:
             else:
                 u = prm.unit_text(dom) if not isinstance(prm.unit, dict) or dom in prm.unit \
                     else "?"
-                raise InputError(f"{el.name} ({comp.key}) needs parameter {prm.name} [{u}]",
+                raise InputError(f"{_clip(el.name)} ({comp.key}) needs parameter {prm.name} [{u}]",
                                  el.loc, f"add {prm.name}=value" if p.context == X_LINE else
                                  "write the value after the nodes")
         el.params = values
@@ -688,7 +701,7 @@ class Elaborator:
             out[prm.name] = v
             bad = prm.check(v)
             if bad:
-                raise InputError(f"model {card.name.text}: {kv.key.text.upper()} = {fmt(v)} "
+                raise InputError(f"model {_clip(card.name.text)}: {kv.key.text.upper()} = {fmt(v)} "
                                  f"{bad}", kv.value.loc)
         for prm in p.comp.params:
             out.setdefault(prm.name, values.get(prm.name, prm.default))
@@ -732,13 +745,14 @@ class Elaborator:
                 while i + n_skip < len(items) and isinstance(items[i + n_skip], Word) \
                         and n_skip < 3 and is_literal(items[i + n_skip].text):  # type: ignore
                     n_skip += 1
-                warnings.warn(InputWarning(f"{name}: AC specification ignored (no AC analysis)",
+                warnings.warn(InputWarning(f"{_clip(name)}: AC specification ignored (no AC "
+                                           "analysis)",
                                            it.loc), stacklevel=2)
                 i += n_skip
                 continue
             if isinstance(it, Group):
                 if wave is not None:
-                    raise InputError(f"{name} has two waveforms", it.loc)
+                    raise InputError(f"{_clip(name)} has two waveforms", it.loc)
                 rest_kvs: list[KV] = []
                 while i + 1 < len(items) and isinstance(items[i + 1], KV):
                     rest_kvs.append(items[i + 1])  # type: ignore[arg-type]
@@ -747,7 +761,7 @@ class Elaborator:
                 i += 1
                 continue
             if isinstance(it, KV):
-                raise InputError(f"unexpected {_q(item_text(it))} on {name}", it.loc,
+                raise InputError(f"unexpected {_q(item_text(it))} on {_clip(name)}", it.loc,
                                  "waveforms: DC v, SIN(...), PULSE(...), PWL(...), EXP(...), "
                                  "TRI(...), CSV(file=... col=...)")
             if wave is None and dc is None:
@@ -755,12 +769,12 @@ class Elaborator:
                 wave = Waveform("dc", (dc,), dc=dc)
                 i += 1
                 continue
-            raise InputError(f"unexpected {_q(item_text(it))} on {name}", it.loc,
+            raise InputError(f"unexpected {_q(item_text(it))} on {_clip(name)}", it.loc,
                              "waveforms: DC v, SIN(...), PULSE(...), PWL(...), EXP(...), "
                              "TRI(...), CSV(file=... col=...)")
         if wave is None:
             if dc is None:
-                raise InputError(f"{name} needs a value or waveform", p.wave_loc or p.el.loc)
+                raise InputError(f"{_clip(name)} needs a value or waveform", p.wave_loc or p.el.loc)
             return Waveform("dc", (dc,), dc=dc)
         if wave.kind != "dc":
             wave.dc = dc
@@ -779,10 +793,10 @@ class Elaborator:
         args = [a for a in g.args if not isinstance(a, KV)]
         bad = [a for a in g.args if isinstance(a, KV) and kind != "pwl"]
         if bad:
-            raise InputError(f"unexpected {_q(item_text(bad[0]))} in {g.name.text}(...)",
+            raise InputError(f"unexpected {_q(item_text(bad[0]))} in {_clip(g.name.text)}(...)",
                              bad[0].loc)
         if kvs and kind != "pwl":
-            raise InputError(f"unexpected {_q(item_text(kvs[0]))} after {g.name.text}(...)",
+            raise InputError(f"unexpected {_q(item_text(kvs[0]))} after {_clip(g.name.text)}(...)",
                              kvs[0].loc)
 
         def val(k: int, u: Unit | None, what: str) -> float:
@@ -1039,7 +1053,7 @@ class Elaborator:
         for it in c.items:
             if isinstance(it, Word):
                 if it.low in KNOWN_OPTIONS or it.low in periodic:
-                    raise InputError(f"option {it.text} needs a value", it.loc,
+                    raise InputError(f"option {_clip(it.text)} needs a value", it.loc,
                                      f"write .options {it.low}=...")
                 warnings.warn(InputWarning(f"unknown option {_q(it.text)} kept", it.loc),
                               stacklevel=2)
@@ -1050,6 +1064,7 @@ class Elaborator:
                 raise InputError(f"unexpected {_q(item_text(it))} in .options", it.loc,
                                  "write .options name=value")
             key = it.key.low
+            self.circuit.option_locs[key] = it.loc
             if key == "method":
                 m = it.value.low
                 if m not in ("gear", "trap"):
@@ -1147,7 +1162,8 @@ class Elaborator:
             for a, n in zip(args, names):
                 d = self.circuit.node_domains.get(n)
                 if want and n != GROUND and d != want:
-                    raise InputError(f"{f}({a.text}): node {_q(n)} is {d}, not {want}",  # type: ignore
+                    raise InputError(f"{f}({_clip(a.text)}): node {_q(n)} is {d}, "  # type: ignore
+                                     f"not {want}",
                                      a.loc, "v(node) reads any node; vel/pos are translational,"
                                             " w/ang rotational")
             return f"{f}({','.join(names)})"
@@ -1193,9 +1209,10 @@ class Elaborator:
                              "write v(out), F(Xk1) or par('v(a)*i(R1)')")
         return self._probe(it)
 
-    def _add_probe(self, s: str) -> None:
+    def _add_probe(self, s: str, loc: Loc) -> None:
         if s not in self.circuit.probes:
             self.circuit.probes.append(s)
+            self.circuit.probe_locs[s] = loc
 
     def _print(self, c: DotCard, env: Mapping[str, Quantity]) -> None:
         items = list(c.items)
@@ -1204,7 +1221,7 @@ class Elaborator:
         if not items:
             raise InputError(f".{c.name} needs probes", c.loc, "write .print tran v(out)")
         for it in items:
-            self._add_probe(self._probe(it))
+            self._add_probe(self._probe(it), it.loc)
 
     def _save(self, c: DotCard, env: Mapping[str, Quantity]) -> None:
         self._print(c, env)
@@ -1327,11 +1344,34 @@ class Elaborator:
                 continue
             v = self._cval(it.value, _S, env, k)
             setattr(m, "frm" if k == "from" else k, v)
+            m.locs[k] = it.value.loc
         if fn == "find" and m.at is None and m.when_lhs is None:
             raise InputError("FIND needs AT=time", func.loc, "write FIND v(out) AT=1m")
         if m.frm is not None and m.to is not None and m.to < m.frm:
             raise InputError(f"TO={fmt(m.to)} is before FROM={fmt(m.frm)}", c.loc)
+        self._meas_window(m)
         self.circuit.measures.append(m)
+
+    def _meas_window(self, m: Measure) -> None:
+        """FROM, TO and AT must lie in the run of the netlist's ``.tran``: the result holds
+        tstart..tstop only, so a time outside is known to fail (or to be cut silently) before
+        anything is simulated."""
+        tran = next((a for a in self.circuit.analyses if a.kind == "tran"), None)
+        if tran is None:
+            return
+        t0, t1 = float(tran.args["tstart"]), float(tran.args["tstop"])
+        # the run's last point may be a rounding error short of tstop, as measure.py allows
+        slack = 1e-9 * max(t1, 1e-300)
+        for key, value in (("from", m.frm), ("to", m.to), ("at", m.at)):
+            if value is None or t0 - slack <= value <= t1 + slack:
+                continue
+            side = (f"before the start of the results (.tran tstart = {fmt(t0)} s)"
+                    if value < t0 else f"after the end of the run (.tran tstop = {fmt(t1)} s)")
+            raise InputError(
+                f"measure {_q(m.name)}: {key.upper()}={fmt(value)} s is {side}",
+                m.locs.get(key, m.loc),
+                f"the run covers {fmt(t0)} .. {fmt(t1)} s (.tran at {tran.loc}); give a time "
+                "inside it, or lengthen the .tran")
 
 
 def _quote(s: str) -> str:
@@ -1351,7 +1391,8 @@ def read_csv(path: Path, col: str, time_col: str | None, loc_file: Loc, loc_col:
     try:
         raw = path.read_text(encoding="utf-8-sig", errors="replace")
     except OSError as e:
-        raise InputError(f"cannot read CSV file {_qpath(path)}: {e.strerror or e}", loc_file) from None
+        raise InputError(f"cannot read CSV file {_qpath(path)}: {e.strerror or e}",
+                         loc_file) from None
     rows = list(csv.reader(raw.splitlines()))
     k = 0
     while k < len(rows) and not any(c.strip() for c in rows[k]):

@@ -33,7 +33,7 @@ from ..errors import InputError, Loc
 from ..units import parse_unit
 from .expr import Expr, Num, ParamDef, parse_expr
 from .lexer import Line, Token, span_text, split_lines
-from .quoting import q as _q, qpath as _qpath
+from .quoting import clip as _clip, q as _q, qpath as _qpath
 from .values import PARAM, read_value, split_number
 
 MAX_INCLUDE_DEPTH = 32
@@ -127,6 +127,7 @@ class Deck:
     cards: list[Card]
     file: str
     files: list[str] = field(default_factory=list)   # every file read
+    end: Loc | None = None                             # the top-level .end card
 
 
 CONTROL_CARDS = {"tran", "op", "dc", "options", "ic", "print", "save", "meas"}
@@ -314,8 +315,10 @@ class _Reader:
             rest = toks[1:]
             if card == "end":
                 if subckts:
-                    raise InputError(f".end inside .subckt {subckts[-1].name.text}",
+                    raise InputError(f".end inside .subckt {_q(subckts[-1].name.text)}",
                                      first.loc, "close the subcircuit with .ends first")
+                if not self.stack:
+                    self.deck.end = first.loc
                 return True
             if card == "param":
                 if not rest:
@@ -328,7 +331,8 @@ class _Reader:
                     raise InputError(".ends without .subckt", first.loc)
                 sub = subckts.pop()
                 if rest and (rest[0].low != sub.name.low or len(rest) > 1):
-                    raise InputError(f".ends {rest[0].text} closes .subckt {sub.name.text}",
+                    raise InputError(f".ends {_clip(rest[0].text)} closes .subckt "
+                                     f"{_clip(sub.name.text)}",
                                      rest[0].loc, f"write .ends {sub.name.text}")
                 (subckts[-1].body if subckts else out).append(sub)
             elif card == "include":
@@ -399,7 +403,7 @@ class _Reader:
                              "write .model NAME D(IS=1e-14 N=1)")
         name = items[0]
         if len(items) < 2:
-            raise InputError(f".model {name.text} needs a type", first.loc,
+            raise InputError(f".model {_clip(name.text)} needs a type", first.loc,
                              "write .model NAME D(...) or DSW(VF=... RON=...)")
         typ = items[1]
         params: list[KV] = []

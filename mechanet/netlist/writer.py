@@ -294,8 +294,8 @@ def compare(a: Circuit, b: Circuit) -> list[str]:
             same = va == vb
         if not same:
             out.append(f"{f}: {va!r} != {vb!r}")
-    ma = [{k: v for k, v in vars(m).items() if k != "loc"} for m in a.measures]
-    mb = [{k: v for k, v in vars(m).items() if k != "loc"} for m in b.measures]
+    ma = [{k: v for k, v in vars(m).items() if k not in ("loc", "locs")} for m in a.measures]
+    mb = [{k: v for k, v in vars(m).items() if k not in ("loc", "locs")} for m in b.measures]
     if ma != mb:
         out.append(f"measures {ma} != {mb}")
     return out

@@ -347,6 +347,20 @@ def evaluate_one(meas: Measure, result: Result) -> MeasureDetail:
                          meas.to if meas.to is not None else 0.0)
 
 
+def check_signals(measures: list[Measure], result: Result) -> None:
+    """Raise InputError (at the measure's line) for a measure that reads a signal ``result``
+    does not have.  ``result`` may be a skeleton with the signal names a run will produce and
+    a few dummy samples: this is the check a run makes before it starts, so that a misspelt
+    probe does not fail after the whole simulation.  PARAM measures read no signals."""
+    for meas in measures:
+        if meas.func.lower() == "param":
+            continue
+        for text in (meas.expr, meas.when_lhs, meas.when_rhs):
+            if text is not None:
+                with np.errstate(all="ignore"):
+                    _signal(result, text, meas)
+
+
 def evaluate(measures: list[Measure], result: Result,
              params: Mapping[str, float] | None = None) -> MeasureValues:
     """Evaluate ``.meas tran`` requests; ``{name: value}`` in request order (nan = failed).

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -97,6 +98,29 @@ class Event:
     after: str
 
 
+# How the canonical (lower-case) probe functions are written for the user: the domain names
+# of the README (V(n), I(el); vel(n), pos(n), F(el); w(n), ang(n), T(el)).
+_SHOWN_FUNC = {"v": "V", "i": "I", "f": "F", "t": "T", "vel": "vel", "pos": "pos", "w": "w",
+               "ang": "ang"}
+_NODE_FUNCS = {"v", "vel", "pos", "w", "ang"}
+
+
+def display_name(name: str, node_names: Mapping[str, str],
+                 element_names: Mapping[str, str]) -> str:
+    """``name`` (a canonical signal name such as ``f(xk)`` or ``v(a,b)``) as the user wrote
+    its parts: the domain's function name (``F``, ``V``, ``vel``...; a component's own output
+    such as ``va`` as it is) and the netlist's spelling of the node or element (``Xk``).
+    ``node_names``/``element_names`` map lower-case names to that spelling; names missing
+    from them are kept."""
+    if "(" not in name or not name.endswith(")"):
+        return name
+    fn, inner = name[:-1].split("(", 1)
+    low = fn.lower()
+    names = node_names if low in _NODE_FUNCS else element_names
+    args = ",".join(names.get(a.lower(), a) for a in inner.split(","))
+    return f"{_SHOWN_FUNC.get(low, fn)}({args})"
+
+
 @dataclass
 class Result:
     """Waveforms of one analysis.  ``result["vel(nut)"]`` returns a numpy array; names are
@@ -113,13 +137,18 @@ class Result:
     sweep: np.ndarray | None = None   # .dc: swept values (t holds them too)
 
     def _key(self, name: str) -> str:
+        """The stored name of signal ``name``: compared case-insensitively (the stored names
+        may carry the netlist's spelling, ``F(Xk)``), with SPICE's aliases."""
         key = name.strip().lower().replace(" ", "")
         if key in self.signals:
             return key
+        lower = {k.lower(): k for k in self.signals}
+        if key in lower:
+            return lower[key]
         if "(" in key and key.endswith(")"):
             fn, arg = key[:-1].split("(", 1)
-            for cand in self.signals:
-                cfn, carg = cand[:-1].split("(", 1) if "(" in cand else (cand, "")
+            for low, cand in lower.items():
+                cfn, carg = low[:-1].split("(", 1) if "(" in low else (low, "")
                 if carg != arg:
                     continue
                 if fn in _ACROSS_ALIASES and cfn in ("v", "vel", "w"):
@@ -172,6 +201,14 @@ class Result:
     @property
     def names(self) -> list[str]:
         return list(self.signals)
+
+    def respell(self, spelling: Callable[[str], str]) -> None:
+        """Store every signal (and its unit) under ``spelling(name)``, e.g. the netlist's
+        spelling of its node or element (:func:`display_name`).  Lookups stay
+        case-insensitive, so ``result["f(xk)"]`` still finds ``F(Xk)``; the CSV header and
+        plot legends show the new names."""
+        self.signals = {spelling(k): v for k, v in self.signals.items()}
+        self.units = {spelling(k): u for k, u in self.units.items()}
 
     def at(self, name: str, time: float) -> float:
         return float(np.interp(time, self.t, self[name]))
