@@ -223,6 +223,34 @@ def test_point_whose_worker_is_killed_once_is_computed_again(tmp_path):
     assert by["0.06"]["vend [V]"] == by["0.002"]["vend [V]"] == by["0.003"]["vend [V]"]
 
 
+def test_workers_that_keep_dying_stop_the_sweep(tmp_path, monkeypatch):
+    from mechanet.errors import SimulationError
+    from mechanet.sweeps import runner
+
+    # the sweep's worker replaced by one that dies before computing anything (as when
+    # mechanet cannot be imported there); in a small module the spawned workers can import
+    (tmp_path / "dying_worker.py").write_text(
+        "import os\n\n\ndef main(conn, job, parent_pid):\n    os._exit(1)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import dying_worker
+
+    monkeypatch.setattr(runner, "_worker_main", dying_worker.main)
+    deck = _deck(tmp_path, (EX / "rc_step.cir").read_text())
+    out = tmp_path / "s.csv"
+    with pytest.warns(UserWarning, match="died \\(exit code 1\\); computing the point again"):
+        with pytest.raises(SimulationError, match="6 worker processes in a row died without "
+                                                  "computing a point"):
+            run_sweep(str(deck), ["rval=1k,2k,3k,4k"], out, jobs=2, progress=False)
+    head, rows = _rows(out)
+    # the points that died twice before the sweep stopped are recorded, nothing else
+    assert rows and len(rows) < 4
+    for r in rows:
+        row = dict(zip(head, r))
+        assert row["status"] == "failed"
+        assert row["message"].startswith("worker process died (exit code 1) on each of 2 "
+                                         "attempts at this point")
+
+
 @linux_proc
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM], ids=["SIGKILL", "SIGTERM"])
 def test_killing_the_sweep_takes_its_workers_with_it(tmp_path, sig):

@@ -686,6 +686,9 @@ def _run_pool(job: SweepJob, todo: list, nproc: int, finished: Callable[[dict], 
         workers.append(w)
         give(w)
 
+    in_a_row = [0]        # deaths with a point since the last point computed
+    give_up = max(4, POINT_ATTEMPTS * nproc + 2)
+
     def bury(w: _Worker) -> None:
         w.proc.join(5.0)
         why = describe_exit(w.proc.exitcode)
@@ -693,6 +696,15 @@ def _run_pool(job: SweepJob, todo: list, nproc: int, finished: Callable[[dict], 
         w.conn.close()
         point = w.point
         if point is not None:
+            in_a_row[0] += 1
+            if in_a_row[0] >= give_up:
+                # every new worker dies (it cannot start here, or memory is short for this
+                # many): without this, each remaining point would cost two futile starts
+                raise SimulationError(
+                    f"sweep: {in_a_row[0]} worker processes in a row died without computing "
+                    f"a point (the last: {why}); stopping -- the points computed are in the "
+                    "results file, a rerun goes on from there; try fewer --jobs (memory) or "
+                    "--jobs 1 (to see the error in this process)")
             key = Grid.key(point)
             seen = deaths.setdefault(key, [])
             seen.append(why)
@@ -736,6 +748,7 @@ def _run_pool(job: SweepJob, todo: list, nproc: int, finished: Callable[[dict], 
                             m for m in (f"note: the worker process of an earlier attempt "
                                         f"died ({', '.join(seen)}); computed again",
                                         row["message"]) if m)
+                    in_a_row[0] = 0
                     finished(row)
                     give(w)
                 else:
