@@ -18,7 +18,6 @@ from mechanet import api
 from mechanet.cli import main
 from mechanet.errors import InputError, InputWarning, StructuralError
 from mechanet.netlist import loads
-from mechanet.netlist.quoting import clip
 from mechanet.netlist.values import read_value
 
 RC = """rc
@@ -275,6 +274,8 @@ def test_messages_do_not_repeat_a_100kB_token(tmp_path, capsys, line):
 
 
 def test_clip_escapes_control_characters():
+    from mechanet.netlist.quoting import clip
+
     assert clip("a\x00b\x1b[31m") == "a\\x00b\\x1b[31m"
     assert clip("k" * 61) == "k" * 60 + "... (61 characters)"
     assert clip("short") == "short"

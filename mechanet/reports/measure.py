@@ -49,6 +49,7 @@ import numpy as np
 
 from ..errors import InputError, Loc
 from ..netlist.circuit import Measure
+from ..netlist.quoting import q as _q
 from ..solvers.result import Result
 
 FUNCS = ("avg", "rms", "min", "max", "pp", "integ", "find", "when", "param")
@@ -128,7 +129,7 @@ def _expr_signal(result: Result, text: str, meas: Measure) -> np.ndarray:
     try:
         tree = ex.parse_expr(text, loc, behavioural=True).tree
     except InputError as e:
-        raise InputError(f"measure '{meas.name}': cannot read the expression '{text}': "
+        raise InputError(f"measure {_q(meas.name)}: cannot read the expression {_q(text)}: "
                          f"{e.message}", meas.loc, e.hint) from None
     t = np.asarray(result.t, dtype=float)
 
@@ -144,7 +145,7 @@ def _expr_signal(result: Result, text: str, meas: Measure) -> np.ndarray:
                 return t
             if low in ("pi", "e"):
                 return np.full_like(t, math.pi if low == "pi" else math.e)
-            raise InputError(f"measure '{meas.name}': unknown name '{n.name}' in '{text}'",
+            raise InputError(f"measure {_q(meas.name)}: unknown name {_q(n.name)} in {_q(text)}",
                              meas.loc)
         if isinstance(n, ex.Probe):
             if n.func == "v" and len(n.args) == 2:
@@ -160,7 +161,7 @@ def _expr_signal(result: Result, text: str, meas: Measure) -> np.ndarray:
         if isinstance(n, ex.Call) and n.func in _NP_FUNCS:
             with np.errstate(all="ignore"):
                 return _NP_FUNCS[n.func](*(ev(a) for a in n.args))
-        raise InputError(f"measure '{meas.name}': cannot evaluate '{text}'", meas.loc)
+        raise InputError(f"measure {_q(meas.name)}: cannot evaluate {_q(text)}", meas.loc)
 
     return np.asarray(ev(tree), dtype=float)
 
@@ -181,7 +182,7 @@ def _signal(result: Result, text: str, meas: Measure) -> np.ndarray:
             y = y + coef * np.asarray(result[name], dtype=float)
         except KeyError:
             raise InputError(
-                f"measure '{meas.name}': unknown signal '{name}'", meas.loc,
+                f"measure {_q(meas.name)}: unknown signal {_q(name)}", meas.loc,
                 hint="known: " + ", ".join(sorted(result.names)[:16])) from None
     return y
 
@@ -239,14 +240,14 @@ def _span(meas: Measure, t: np.ndarray) -> tuple[float, float]:
     t0 = float(t[0]) if meas.frm is None else float(meas.frm)
     t1 = float(t[-1]) if meas.to is None else float(meas.to)
     if meas.frm is not None and meas.to is not None and t0 >= t1:
-        raise InputError(f"measure '{meas.name}': FROM={t0:g} must be less than TO={t1:g}",
+        raise InputError(f"measure {_q(meas.name)}: FROM={t0:g} must be less than TO={t1:g}",
                          meas.loc)
     if t0 > t[-1] or t1 < t[0]:
-        raise InputError(f"measure '{meas.name}': window {t0:g}..{t1:g} s is outside the run "
+        raise InputError(f"measure {_q(meas.name)}: window {t0:g}..{t1:g} s is outside the run "
                          f"({t[0]:g}..{t[-1]:g} s)", meas.loc)
     t0, t1 = max(t0, float(t[0])), min(t1, float(t[-1]))
     if t0 >= t1:
-        raise InputError(f"measure '{meas.name}': FROM must be less than TO "
+        raise InputError(f"measure {_q(meas.name)}: FROM must be less than TO "
                          f"(window {t0:g}..{t1:g} s)", meas.loc)
     return t0, t1
 
@@ -254,18 +255,18 @@ def _span(meas: Measure, t: np.ndarray) -> tuple[float, float]:
 def _when_time(meas: Measure, result: Result) -> tuple[float, str | None]:
     """Time of the requested crossing, or (nan, reason)."""
     if meas.when_lhs is None or meas.when_rhs is None:
-        raise InputError(f"measure '{meas.name}': WHEN needs 'probe=value'", meas.loc)
+        raise InputError(f"measure {_q(meas.name)}: WHEN needs 'probe=value'", meas.loc)
     lhs = _signal(result, meas.when_lhs, meas)
     rhs = _signal(result, meas.when_rhs, meas)
     t = result.t
     t0 = float(t[0]) if meas.frm is None else float(meas.frm)
     t1 = float(t[-1]) if meas.to is None else float(meas.to)
     if meas.frm is not None and meas.to is not None and t0 >= t1:
-        raise InputError(f"measure '{meas.name}': FROM={t0:g} must be less than TO={t1:g}",
+        raise InputError(f"measure {_q(meas.name)}: FROM={t0:g} must be less than TO={t1:g}",
                          meas.loc)
     kind = (meas.cross or "cross").lower()
     if kind not in ("rise", "fall", "cross"):
-        raise InputError(f"measure '{meas.name}': unknown crossing kind '{meas.cross}'",
+        raise InputError(f"measure {_q(meas.name)}: unknown crossing kind {_q(meas.cross)}",
                          meas.loc, hint="RISE=n, FALL=n or CROSS=n")
     t0, t1 = max(t0, float(t[0])), min(t1, float(t[-1]))
     if t0 < t1:
@@ -277,14 +278,14 @@ def _when_time(meas: Measure, result: Result) -> tuple[float, str | None]:
     what = f"{meas.when_lhs}={meas.when_rhs} {kind.upper()}={n}"
     if isinstance(n, str):
         if n.lower() != "last":
-            raise InputError(f"measure '{meas.name}': crossing count must be a number or LAST",
+            raise InputError(f"measure {_q(meas.name)}: crossing count must be a number or LAST",
                              meas.loc)
         if not len(times):
             return math.nan, f"no crossing {what}"
         return float(times[-1]), None
     n = int(n)
     if n < 1:
-        raise InputError(f"measure '{meas.name}': crossing count must be >= 1", meas.loc)
+        raise InputError(f"measure {_q(meas.name)}: crossing count must be >= 1", meas.loc)
     if len(times) < n:
         return math.nan, f"no crossing {what} (found {len(times)})"
     return float(times[n - 1]), None
@@ -294,17 +295,17 @@ def evaluate_one(meas: Measure, result: Result) -> MeasureDetail:
     func = meas.func.lower()
     t = np.asarray(result.t, dtype=float)
     if func not in FUNCS:
-        raise InputError(f"measure '{meas.name}': unknown function '{meas.func}'", meas.loc,
+        raise InputError(f"measure {_q(meas.name)}: unknown function {_q(meas.func)}", meas.loc,
                          hint="one of " + " ".join(f.upper() for f in FUNCS))
     if len(t) < 1:
-        raise InputError(f"measure '{meas.name}': the result has no time points", meas.loc)
+        raise InputError(f"measure {_q(meas.name)}: the result has no time points", meas.loc)
     if func == "when":
         when, why = _when_time(meas, result)
         return MeasureDetail(func, when, failed=why)
     if func == "param":
         return evaluate_param(meas, {}, result)
     if meas.expr is None:
-        raise InputError(f"measure '{meas.name}': {func.upper()} needs a signal", meas.loc)
+        raise InputError(f"measure {_q(meas.name)}: {func.upper()} needs a signal", meas.loc)
     y = _signal(result, meas.expr, meas)
     if func == "find":
         if meas.at is not None:
@@ -317,7 +318,7 @@ def evaluate_one(meas: Measure, result: Result) -> MeasureDetail:
             elif t[-1] < at <= t[-1] + slack:
                 at = float(t[-1])
             if at < t[0] or at > t[-1]:
-                raise InputError(f"measure '{meas.name}': AT={at:g} s is outside the run "
+                raise InputError(f"measure {_q(meas.name)}: AT={at:g} s is outside the run "
                                  f"({t[0]:g}..{t[-1]:g} s)", meas.loc)
             return MeasureDetail(func, _interp(t, y, at), at=at)
         if meas.when_lhs is not None:
@@ -325,10 +326,10 @@ def evaluate_one(meas: Measure, result: Result) -> MeasureDetail:
             if why:
                 return MeasureDetail(func, math.nan, failed=why)
             return MeasureDetail(func, _interp(t, y, when), at=when)
-        raise InputError(f"measure '{meas.name}': FIND needs AT=time or WHEN probe=value",
+        raise InputError(f"measure {_q(meas.name)}: FIND needs AT=time or WHEN probe=value",
                          meas.loc)
     if len(t) < 2:
-        raise InputError(f"measure '{meas.name}': {func.upper()} needs a transient result",
+        raise InputError(f"measure {_q(meas.name)}: {func.upper()} needs a transient result",
                          meas.loc)
     t0, t1 = _span(meas, t)
     tw, yw = _window(t, y, t0, t1)
@@ -409,7 +410,7 @@ def _energy_name(dotted: str, elements: Mapping[str, str] | None, meas_name: str
             "energy.residual, energy.balance_error, energy.supply.<element>, "
             "energy.loss.<element>, energy.store.<element>")
     if parts[0].lower() != "energy":
-        raise InputError(f"measure '{meas_name}': unknown name '{dotted}' in PARAM", loc,
+        raise InputError(f"measure {_q(meas_name)}: unknown name {_q(dotted)} in PARAM", loc,
                          "PARAM expressions combine earlier measures, .param values and "
                          "energy names: " + what)
     if len(parts) == 2 and parts[1].lower() in ENERGY_TOTALS:
@@ -418,11 +419,11 @@ def _energy_name(dotted: str, elements: Mapping[str, str] | None, meas_name: str
         el = ".".join(parts[2:])
         if elements is not None:
             if el.lower() not in elements:
-                raise InputError(f"measure '{meas_name}': '{dotted}' names no element of the "
-                                 f"circuit ('{el}')", loc)
+                raise InputError(f"measure {_q(meas_name)}: {_q(dotted)} names no element of the "
+                                 f"circuit ({_q(el)})", loc)
             el = elements[el.lower()]
         return f"energy.{parts[1].lower()}.{el}"
-    raise InputError(f"measure '{meas_name}': unknown energy name '{dotted}'", loc,
+    raise InputError(f"measure {_q(meas_name)}: unknown energy name {_q(dotted)}", loc,
                      "one of " + what)
 
 
@@ -453,7 +454,7 @@ def param_expression(meas_name: str, text: str, loc: Loc | None,
             if low in dotted:
                 return _energy_name(dotted[low], elements, meas_name, at(n.pos))
             if low == meas_name.lower():
-                raise InputError(f"measure '{meas_name}': PARAM refers to itself", at(n.pos))
+                raise InputError(f"measure {_q(meas_name)}: PARAM refers to itself", at(n.pos))
             if low in measures:
                 return low
             if low in params:
@@ -464,13 +465,14 @@ def param_expression(meas_name: str, text: str, loc: Loc | None,
             known = list(measures) + list(params)
             close = [k for k in known if k.startswith(low[:3])][:3] if len(low) >= 3 else []
             raise InputError(
-                f"measure '{meas_name}': unknown name '{n.name}' in PARAM='{text}'", at(n.pos),
+                f"measure {_q(meas_name)}: unknown name {_q(n.name)} in PARAM={_q(text)}",
+                at(n.pos),
                 (f"did you mean {', '.join(close)}? " if close else "")
                 + "PARAM expressions use measures defined above it, .param values, pi, e and "
                 "energy names (energy.supplied, energy.loss.<element>...)")
         if isinstance(n, ex.Probe):
             raise InputError(
-                f"measure '{meas_name}': PARAM expressions take no signals "
+                f"measure {_q(meas_name)}: PARAM expressions take no signals "
                 f"('{n.func}({','.join(n.args)})')", at(n.pos),
                 f"measure the signal first (.meas tran x AVG {n.func}({','.join(n.args)})) "
                 "and use its name")
@@ -512,7 +514,7 @@ def evaluate_param(meas: Measure, values: Mapping[str, float], result: Result,
     try:
         tree = ex.parse_expr(masked, loc, behavioural=True).tree
     except InputError as e:
-        raise InputError(f"measure '{meas.name}': cannot read PARAM='{text}': {e.message}",
+        raise InputError(f"measure {_q(meas.name)}: cannot read PARAM={_q(text)}: {e.message}",
                          meas.loc, e.hint) from None
     known = {k.lower(): float(v) for k, v in values.items()}
     extra = {k.lower(): float(v) for k, v in (params or {}).items()}
@@ -531,16 +533,16 @@ def evaluate_param(meas: Measure, values: Mapping[str, float], result: Result,
             if low in known:
                 v = known[low]
                 if not math.isfinite(v):
-                    raise _ParamFailure(f"uses the failed measure '{n.name}'")
+                    raise _ParamFailure(f"uses the failed measure {_q(n.name)}")
                 return v
             if low in extra:
                 return extra[low]
             if low in ex.CONSTANTS:
                 return float(ex.CONSTANTS[low])
-            raise InputError(f"measure '{meas.name}': unknown name '{n.name}' in PARAM "
+            raise InputError(f"measure {_q(meas.name)}: unknown name {_q(n.name)} in PARAM "
                              f"(measures are known only after their definition)", meas.loc)
         if isinstance(n, ex.Probe):
-            raise InputError(f"measure '{meas.name}': PARAM expressions take no signals",
+            raise InputError(f"measure {_q(meas.name)}: PARAM expressions take no signals",
                              meas.loc)
         if isinstance(n, ex.Unary):
             return -ev(n.x) if n.op == "-" else ev(n.x)
@@ -555,12 +557,12 @@ def evaluate_param(meas: Measure, values: Mapping[str, float], result: Result,
                     return a * b
                 if n.op == "/":
                     if b == 0:
-                        raise _ParamFailure(f"division by zero in '{text}'")
+                        raise _ParamFailure(f"division by zero in {_q(text)}")
                     return a / b
                 return math.pow(a, b)
             return float(ex.FUNCS[n.func][1](*(ev(a) for a in n.args)))
         except (ValueError, OverflowError, ZeroDivisionError):
-            raise _ParamFailure(f"'{text}' is undefined or out of range for these "
+            raise _ParamFailure(f"{_q(text)} is undefined or out of range for these "
                                 "values") from None
 
     try:
@@ -568,7 +570,7 @@ def evaluate_param(meas: Measure, values: Mapping[str, float], result: Result,
     except _ParamFailure as f:
         return MeasureDetail("param", math.nan, failed=str(f))
     if not math.isfinite(v):
-        return MeasureDetail("param", math.nan, failed=f"'{text}' is not finite ({v!r})")
+        return MeasureDetail("param", math.nan, failed=f"{_q(text)} is not finite ({v!r})")
     return MeasureDetail("param", v)
 
 

@@ -53,6 +53,12 @@ def branches(el: Element) -> list[tuple[str, str]]:
     return out
 
 
+def _few(names: list[str], most: int = 8) -> str:
+    """``a, b, c`` of at most ``most`` names, each clipped (messages stay short)."""
+    shown = ", ".join(clip(n) for n in names[:most])
+    return shown + (f", ... ({len(names)} in all)" if len(names) > most else "")
+
+
 def _where(el: Element) -> str:
     return f"{el.name}" + (f" ({el.loc})" if el.loc else "")
 
@@ -102,7 +108,8 @@ def check(circuit: Circuit) -> None:
         if k in VOLTAGE_OUTPUTS.get(el.kind, ()):
             continue     # an ideal voltage output defines the node: a signal read elsewhere
         raise StructuralError(
-            f"node '{node}' is floating: it is connected only to pin {k + 1} of {el.name}",
+            f"node '{clip(circuit.node_names.get(node, node))}' is floating: it is connected "
+            f"only to pin {k + 1} of {clip(el.name)}",
             el.loc, "connect the node to the rest of the circuit or remove the element")
     for comp in nx.connected_components(g):
         if GROUND not in comp:
@@ -110,8 +117,8 @@ def check(circuit: Circuit) -> None:
             els = sorted({d["element"].name for _, _, d in g.subgraph(comp).edges(data=True)})
             first = next(d["element"] for _, _, d in g.subgraph(comp).edges(data=True))
             raise StructuralError(
-                f"floating node(s) {', '.join(nodes)}: no connection to the reference node 0 "
-                f"(elements {', '.join(els)})", first.loc,
+                f"floating node(s) {_few(nodes)}: no connection to the reference node 0 "
+                f"(elements {_few(els)})", first.loc,
                 "every part of a circuit needs a path to node 0 (ground, inertial frame)")
     _check_source_loops(circuit)
     _check_cutsets(circuit, g)
@@ -168,7 +175,8 @@ def _check_source_loops(circuit: Circuit) -> None:
             names = [el.name] + [next(iter(g.get_edge_data(u, v).values()))["element"].name
                                  for u, v in zip(path, path[1:])]
             raise StructuralError(
-                f"loop of voltage/velocity sources: {' -> '.join(names)}", el.loc,
+                f"loop of voltage/velocity sources: {' -> '.join(clip(n) for n in names)}",
+                el.loc,
                 "two sources impose the same across variable; remove one or put an "
                 "impedance (R, damper) in the loop")
         g.add_edge(a, b, element=el)
@@ -203,9 +211,9 @@ def _check_cutsets(circuit: Circuit, full: nx.MultiGraph) -> None:
             if kinds & INDUCTIVE:
                 hint = ("the inductor/spring current would be imposed by the sources (an index-2"
                         " system); add a capacitor/mass or a damper at node(s) "
-                        + ", ".join(sorted(comp)))
+                        + _few(sorted(comp)))
             raise StructuralError(
-                f"cutset of {what}: {', '.join(cut)} separate node(s) {', '.join(sorted(comp))}"
+                f"cutset of {what}: {_few(cut)} separate node(s) {_few(sorted(comp))}"
                 " from node 0", first.loc, hint)
 
 
