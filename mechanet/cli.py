@@ -103,27 +103,25 @@ def _positive(kind, low=None):
 
 
 def cmd_run(args) -> int:
-    from . import api
-    from .outputs import check_output, retire
-    from .reports.csvout import write_csv
-    from .reports.measure import evaluate, format_measures, write_json
+    from .outputs import check_output, check_plot_path, retire
 
-    # Where the results go is checked before the netlist is even parsed: a bad -o or --plot is
-    # refused at once (exit 2), not found after a long run.
+    # Where the results go is checked before the netlist is even parsed (and before sympy is
+    # imported): a bad -o or --plot is refused at once (exit 2), not found after a long run.
     netlist = Path(args.file)
     out = check_output(Path(args.output) if args.output else netlist.with_suffix(".csv"),
                        "-o" if args.output else "the CSV (default -o)")
-    plot_base = None
-    if args.plot:
-        from .reports.plot import check_plot_path, plot
-
-        plot_base = check_plot_path(args.plot)
+    plot_base = check_plot_path(args.plot) if args.plot else None
     for what, target in (("-o", out), ("--plot", plot_base)):
         if target is not None and target.resolve() == netlist.resolve():
             raise InputError(f"{what} {target}: that is the netlist itself",
                              hint="give another file name")
     if plot_base is not None and plot_base.resolve() == out.resolve():
         raise InputError(f"--plot {plot_base}: the same file as the CSV (-o {out})")
+    from . import api
+    from .reports.csvout import write_csv
+    from .reports.measure import evaluate, format_measures, write_json
+    from .reports.plot import plot
+
     params, runtime = _parse_sets(args.set)
     model = api.load(args.file, params, jit=True if args.jit else None)
     for k, v in runtime.items():
@@ -253,12 +251,13 @@ def cmd_analog(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from . import api
     from .outputs import atomic_text, check_output
-    from .reports.spice_export import export_spice
 
     if args.output:
         check_output(args.output, "-o", example="out.cir")
+    from . import api
+    from .reports.spice_export import export_spice
+
     text = export_spice(api.parse(args.file))
     if args.output:
         atomic_text(args.output, text)
@@ -272,10 +271,7 @@ def cmd_reduce(args) -> int:
     [--inertia-share S] [--check] [--json FILE]"""
     import json
 
-    from . import api
-    from .netlist.writer import write
     from .outputs import atomic_text, check_output
-    from .reduction import reduce_circuit
 
     # both outputs checked before the reduction (and --check's simulations) start
     for what, target, example in (("-o", args.output, "reduced.cir"),
@@ -284,6 +280,9 @@ def cmd_reduce(args) -> int:
             check_output(target, what, example)
     if args.output and args.json and Path(args.output).resolve() == Path(args.json).resolve():
         raise InputError(f"-o and --json name the same file ({args.output})")
+    from . import api
+    from .netlist.writer import write
+    from .reduction import reduce_circuit
     params, _ = _parse_sets(args.set)
     circuit = api.parse(args.file, params)
     red = reduce_circuit(circuit, keep=args.keep or (), inertia_share=args.inertia_share)

@@ -3,7 +3,9 @@
 Every file mechanet writes goes through here:
 
 * :func:`check_output` refuses, before any work is done, an output path whose directory does not
-  exist or that names a directory (an `InputError`, exit code 2);
+  exist or that names a directory (an `InputError`, exit code 2); :func:`check_plot_path` also
+  a plot whose extension names no format matplotlib can write (:func:`plot_formats`).  This
+  module imports nothing heavy, so that a refusal comes before sympy and numpy are loaded;
 * :func:`atomic_write` / :func:`atomic_text` write to a temporary name in the same directory and
   rename it over the final name only once the content is complete, so a run killed while writing
   leaves either the previous file or the new one, never a truncated file under the final name;
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import IO, Iterator
@@ -46,6 +49,35 @@ def check_output(path: str | Path, what: str = "output", example: str | None = N
         raise InputError(f"{what} {path}: {parent} is not a directory")
     if not os.access(parent, os.W_OK):
         raise InputError(f"{what} {path}: directory {parent} is not writable")
+    return p
+
+
+def plot_formats() -> dict[str, str]:
+    """File extensions matplotlib's Agg canvas can write here -> description (``png``,
+    ``pdf``, ``svg``, ``eps``, ``ps``, ``jpg``, ``tif``...).  PGF is listed only when its TeX
+    program is installed: matplotlib needs it to lay out the labels."""
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    kinds = dict(FigureCanvasAgg(Figure()).get_supported_filetypes())
+    if "pgf" in kinds and shutil.which(str(matplotlib.rcParams["pgf.texsystem"])) is None:
+        del kinds["pgf"]
+    return kinds
+
+
+def check_plot_path(path: str | Path, what: str = "--plot") -> Path:
+    """``path`` if a plot can be written there in the format its extension names; otherwise
+    an InputError (exit 2) naming the supported formats.  Needs no result: called before a
+    run starts."""
+    p = check_output(path, what)
+    ext = p.suffix[1:].lower()
+    kinds = plot_formats()
+    if ext not in kinds:
+        listed = ", ".join(f".{k}" for k in sorted(kinds))
+        said = f"the extension .{ext} is not a plot format" if ext else \
+            "no extension to choose the plot format by"
+        raise InputError(f"{what} {path}: {said}", hint=f"use one of {listed}")
     return p
 
 
@@ -134,4 +166,4 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["check_output", "atomic_write", "atomic_text", "atomic_bytes", "retire", "TMP_SUFFIX"]
+__all__ = ["check_output", "check_plot_path", "plot_formats", "atomic_write", "atomic_text", "atomic_bytes", "retire", "TMP_SUFFIX"]

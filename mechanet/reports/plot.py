@@ -2,14 +2,13 @@
 the format the file's extension names (PNG, PDF, SVG, EPS...: :func:`plot_formats`)."""
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import numpy as np
 
 from ..analogies import DOMAINS
 from ..errors import InputError
-from ..outputs import atomic_write, check_output
+from ..outputs import atomic_write, check_plot_path, plot_formats  # noqa: F401
 from ..solvers.result import Result
 
 # A readable name for the y axis of each unit.
@@ -31,35 +30,6 @@ def _groups(result: Result, probes: list[str] | None) -> dict[str, list[str]]:
     for n in names:
         groups.setdefault(result.units.get(n, ""), []).append(n)
     return groups
-
-
-def plot_formats() -> dict[str, str]:
-    """File extensions matplotlib's Agg canvas can write here -> description (``png``,
-    ``pdf``, ``svg``, ``eps``, ``ps``, ``jpg``, ``tif``...).  PGF is listed only when its TeX
-    program is installed: matplotlib needs it to lay out the labels."""
-    import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    kinds = dict(FigureCanvasAgg(Figure()).get_supported_filetypes())
-    if "pgf" in kinds and shutil.which(str(matplotlib.rcParams["pgf.texsystem"])) is None:
-        del kinds["pgf"]
-    return kinds
-
-
-def check_plot_path(path: str | Path, what: str = "--plot") -> Path:
-    """``path`` if a plot can be written there in the format its extension names; otherwise
-    an InputError (exit 2) naming the supported formats.  Needs no result: called before a
-    run starts."""
-    p = check_output(path, what)
-    ext = p.suffix[1:].lower()
-    kinds = plot_formats()
-    if ext not in kinds:
-        listed = ", ".join(f".{k}" for k in sorted(kinds))
-        said = f"the extension .{ext} is not a plot format" if ext else \
-            "no extension to choose the plot format by"
-        raise InputError(f"{what} {path}: {said}", hint=f"use one of {listed}")
-    return p
 
 
 def plot(result: Result, path: str | Path, probes: list[str] | None = None,
