@@ -120,7 +120,6 @@ def cmd_run(args) -> int:
     from . import api
     from .reports.csvout import write_csv
     from .reports.measure import evaluate, format_measures, write_json
-    from .reports.plot import plot
 
     params, runtime = _parse_sets(args.set)
     model = api.load(args.file, params, jit=True if args.jit else None)
@@ -187,6 +186,8 @@ def cmd_run(args) -> int:
                           f"{per['tol']:g}); kept {res.t[0]:.6g} .. {res.t[-1]:.6g} s")
                 print(f"wrote {path}")
             if plot_base is not None:
+                from .reports.plot import plot    # matplotlib only when a plot is asked for
+
                 plot(res, plots[k], probes)
                 written.append(plots[k])
                 if not args.quiet:
