@@ -55,7 +55,7 @@ def save_bad(out: Path, o: runner.Outcome, m: mutate.Mutant, debug: runner.Outco
     info.pop("stderr"), info.pop("stdout")
     info["signature"] = runner.signature(o)
     info["innermost"] = runner.innermost_mechanet_frame(
-        (debug.stderr if debug else "") + "\n" + o.stderr)
+        (debug.stderr if debug else "") + "\n" + o.stderr) or o.raised_at
     info["digest"] = m.digest()
     if debug is not None:
         (d / "traceback.txt").write_text(debug.stderr)
@@ -140,7 +140,8 @@ def main(argv=None) -> int:
     for sig, os_ in grp:
         ex = os_[0]
         inner = runner.innermost_mechanet_frame(
-            (debug[ex.name].stderr if ex.name in debug else "") + "\n" + ex.stderr)
+            (debug[ex.name].stderr if ex.name in debug else "") + "\n" + ex.stderr) or (
+            f"{ex.raised_at} (raised the InputError)" if ex.raised_at else None)
         print(f"{len(os_):5d}  {sig}")
         print(f"       e.g. {ex.name} [{ex.family}] {'; '.join(ex.ops)[:110]}")
         print(f"            {mutants[ex.name].command_line()[:110]}"

@@ -55,7 +55,7 @@ def test_runner_classifies(tmp_path):
     assert got["s0-k00003"].status == "input" and got["s0-k00003"].located   # argparse
     assert not any(got[f"s0-k0000{k}"].bad for k in range(4))
     slow = got["s0-k00004"]
-    assert slow.status == "timeout" and slow.bad and slow.timeout_kind == "slow", slow
+    assert slow.status == "timeout" and slow.bad and slow.timeout_kind in ("slow", "stall")
     assert "advance" in slow.stderr          # faulthandler's stack dump
     assert runner.innermost_mechanet_frame(slow.stderr)
     assert slow.wall < 3 * 3.0 + 3.0

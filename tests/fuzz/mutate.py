@@ -61,7 +61,9 @@ ODD_NUMBERS = ("0", "-1", "1e308", "-1e308", "1e-30", "nan", "inf", "-inf", "1+1
 ODD_NODES = ("nfz_unknown", "0", "gnd", "GND", "00", "-", "n.x", "a:b", "{x}", "(", "=")
 ODD_CARDS = (
     ".tran 1e-30 1", ".tran 0 0", ".tran 1u 1 0 1e-30", ".tran -1 1", ".tran 1 1u",
-    ".tran 1u 1e308", ".op", ".dc V1 0 1 0", ".dc V1 0 1 0.5", ".dc Vnope 0 1 0.1",
+    ".tran 1u 1e308", ".tran 1u 10m 0 1e-30", ".tran 1e-30 10m", ".tran 1u 1e-30",
+    ".tran 1u 10m 1e308", ".tran 1u 10m 5m 1e-9", ".tran 1u 10m uic", ".options reltol=1e-30",
+    ".options abstol=1e-300", ".options reltol=1", ".op", ".dc V1 0 1 0", ".dc V1 0 1 0.5", ".dc Vnope 0 1 0.1",
     ".options reltol=0", ".options abstol=-1", ".options method=bogus", ".options periodic=auto",
     ".options periodic=1e-30", ".options periodic=0", ".options nope=1", ".ic v(nfz)=1",
     ".ic v(out)=nan", ".meas tran mz AVG v(out) FROM=10 TO=20", ".meas tran mz MAX v(nope)",
@@ -295,6 +297,14 @@ def line_op(rng: random.Random, text: str) -> tuple[str, str]:
         kind = "card"
     if kind == "card" or i is None:
         card = rng.choice(ODD_CARDS)
+        word = card.split()[0].lower()
+        same = [k for k, l in enumerate(lines) if k and l.split()[:1]
+                and l.split()[0].lower() == word and word in (".tran", ".options", ".op",
+                                                              ".dc", ".param", ".model")]
+        if same and rng.random() < 0.6:
+            k = rng.choice(same)
+            lines[k] = card
+            return "\n".join(lines), f"line {k + 1} -> {card!r}"
         k = rng.randrange(1, n + 1) if n > 1 else n
         lines.insert(k, card)
         return "\n".join(lines), f"insert {card!r} as line {k + 1}"

@@ -14,10 +14,11 @@ circuit structure.
 The parent waits with a timeout: ``timeout`` seconds of the child's CPU time (so that a loaded
 machine does not turn a slow run into a timeout), or three times that on the wall clock (a
 child that sleeps forever).  At the deadline it samples the child twice (SIGUSR1: the
-innermost mechanet frames and their local ``t``), then asks for a stack dump (SIGUSR2,
-``faulthandler``) and kills the child's process group with SIGKILL.  A timeout is ``slow`` when
-the sampled simulation time advanced between the samples, ``hang`` when it did not (or no
-Python frame could be sampled: stuck in C code), ``timeout`` when nothing tells.
+innermost mechanet frames and their local ``t``, ``t_end``, ``tstop``), then asks for a stack
+dump (SIGUSR2, ``faulthandler``) and kills the child's process group with SIGKILL.  A timeout
+is ``slow`` when the sampled simulation time advances fast enough to end within 30 more
+timeouts, ``stall`` when it advances more slowly than that, ``hang`` when it does not advance
+(or no Python frame could be sampled: stuck in C code), ``timeout`` when nothing tells.
 
 Status of an outcome: ``ok`` (exit 0), ``sim`` (1), ``input`` (2), ``internal`` (3),
 ``timeout``, ``crash`` (killed by a signal), ``exitN`` (any other code).  Flags: ``traceback``
@@ -73,6 +74,7 @@ class Outcome:
     stderr: str = ""
     stdout: str = ""
     probes: list = field(default_factory=list)
+    raised_at: str | None = None        # exit 2: where the last InputError was made
 
     @property
     def unlocated(self) -> bool:
@@ -127,14 +129,21 @@ def _read(path: Path) -> str:
 
 
 def innermost_mechanet_frame(text: str) -> str | None:
-    """``file:function`` of the last mechanet frame of a traceback or faulthandler dump
-    (paths from ``mechanet/`` on)."""
-    best = None
-    for path, line, func in FRAME_RE.findall(text):
-        norm = path.replace("\\", "/")
-        if "/mechanet/" in norm and "/tests/fuzz/" not in norm:
-            best = f"{'mechanet/' + norm.rsplit('/mechanet/', 1)[1]}:{func} (line {line})"
-    return best
+    """``file:function`` of the innermost frame in the mechanet package of a traceback (the
+    last one) or of a faulthandler dump (the first one: most recent call first)."""
+    frames = []
+    for block in re.split(r"(?m)^(?=Traceback \(most recent call last\)|"
+                          r"(?:Current thread|Thread) 0x)", text):
+        found = [f for f in FRAME_RE.findall(block) if "/mechanet/" in f[0].replace("\\", "/")
+                 and "/tests/fuzz/" not in f[0]]
+        if found:
+            first = "most recent call first" in block
+            frames.append((block.startswith("Current thread"), found[0] if first
+                           else found[-1]))
+    if not frames:
+        return None
+    path, line, func = next((f for cur, f in frames if cur), frames[-1][1])
+    return f"mechanet/{path.replace(chr(92), '/').rsplit('/mechanet/', 1)[1]}:{func} (line {line})"
 
 
 def signature(o: Outcome) -> str:
@@ -161,6 +170,9 @@ def signature(o: Outcome) -> str:
 
 
 # ---------------------------------------------------------------------------- the child
+_TIME_NAMES = ("t", "t_end", "tstop", "t_stop", "tend")
+
+
 def _probe_handler(path: str):
     def handler(signum, frame):
         stack = []
@@ -168,13 +180,41 @@ def _probe_handler(path: str):
         while f is not None and len(stack) < 12:
             fn = f.f_code.co_filename
             if "mechanet" in fn or "/k_" in fn:
-                t = f.f_locals.get("t")
+                loc = f.f_locals
+                times = {k: float(loc[k]) for k in _TIME_NAMES
+                         if isinstance(loc.get(k), (int, float))}
                 stack.append([fn.rsplit("/", 2)[-1], f.f_code.co_name, f.f_lineno,
-                              float(t) if isinstance(t, (int, float)) else None])
+                              times.get("t"), times])
             f = f.f_back
         with open(path, "a") as fh:
             fh.write(json.dumps({"at": time.time(), "stack": stack}) + "\n")
     return handler
+
+
+def _record_input_errors(path: str) -> None:
+    """Instrument the child only: remember where the last InputError was made, so that an
+    exit 2 without a location can name the mechanet function that raised it."""
+    try:
+        from mechanet import errors
+    except ImportError:
+        return
+    orig = errors.InputError.__init__
+
+    def init(self, *a, **k):
+        orig(self, *a, **k)
+        try:
+            frames = [f for f in traceback.extract_stack()[:-1]
+                      if "/mechanet/" in f.filename.replace("\\", "/")
+                      and not f.filename.endswith("errors.py")]
+            if frames:
+                f = frames[-1]
+                rel = f.filename.replace("\\", "/").rsplit("/mechanet/", 1)[1]
+                with open(path, "w") as fh:
+                    fh.write(f"mechanet/{rel}:{f.name} (line {f.lineno})")
+        except Exception:  # noqa: BLE001 - instrumentation must never change the outcome
+            pass
+
+    errors.InputError.__init__ = init
 
 
 def _child(mdir: Path, argv: list[str], out: Path, err: Path, probe: Path, env: dict,
@@ -218,6 +258,7 @@ def _child(mdir: Path, argv: list[str], out: Path, err: Path, probe: Path, env: 
         faulthandler.register(signal.SIGUSR2, file=sys.stderr, all_threads=True)
         import mechanet.cli
 
+        _record_input_errors(str(probe) + ".where")
         try:
             rc = mechanet.cli.main(list(argv))
             rc = 0 if rc is None else rc
@@ -395,7 +436,7 @@ class Runner:
                     cpu=cpu, stdout=_clip(stdout), stderr=_clip(stderr), probes=probes)
         if st["timed_out"]:
             o.status = "timeout"
-            o.timeout_kind = _timeout_kind(probes)
+            o.timeout_kind = _timeout_kind(probes, self.timeout)
         elif os.WIFSIGNALED(status):
             o.status = "crash"
             o.signal = signal.Signals(os.WTERMSIG(status)).name
@@ -403,12 +444,15 @@ class Runner:
             o.rc = os.WEXITSTATUS(status)
             o.status = {0: "ok", 1: "sim", 2: "input", 3: "internal"}.get(o.rc, f"exit{o.rc}")
         o.traceback = TB_TEXT in stdout or TB_TEXT in stderr
+        where = Path(str(probe) + ".where")
+        if o.status == "input" and where.exists():
+            o.raised_at = where.read_text()
         if o.status == "input":
             o.located = bool(LOC_RE.search(stderr)) or (m.family == "argv" and (
                 any(b and b in stderr for b in m.blame) or bool(ARGPARSE_RE.search(stderr))))
         if not keep:
             shutil.rmtree(mdir, ignore_errors=True)
-        for p in (out, err, probe):
+        for p in (out, err, probe, where):
             try:
                 p.unlink()
             except FileNotFoundError:
@@ -488,17 +532,36 @@ def _cpu_seconds(pid: int) -> float:
         return float("inf")     # no /proc: the wall clock decides
 
 
-def _timeout_kind(probes: list) -> str:
-    """slow: the sampled simulation time advanced between the two samples; hang: it did not,
-    or no Python frame answered; timeout: the samples say nothing about time."""
+SLOW_FACTOR = 30
+
+
+def _timeout_kind(probes: list, timeout: float = 20.0) -> str:
+    """From the two samples: ``slow`` when the simulation time advanced fast enough to reach
+    the end (the outermost ``tstop``/``t_end`` sampled) within ``SLOW_FACTOR`` timeouts more;
+    ``stall`` when it advances, but too slowly for that; ``hang`` when it did not advance or
+    no Python frame answered (stuck in C); ``timeout`` when the samples say nothing about
+    time but the stack moved."""
     if len(probes) < 2:
         return "hang"
-    ts = []
-    for p in probes[:2]:
+
+    def times(p):
         t = next((fr[3] for fr in p["stack"] if fr[3] is not None), None)
-        ts.append(t)
-    if ts[0] is not None and ts[1] is not None:
-        return "slow" if ts[1] > ts[0] else "hang"
+        end = None
+        for fr in p["stack"]:            # innermost first: keep the outermost end time
+            d = fr[4] if len(fr) > 4 else {}
+            for k in ("tstop", "t_stop", "tend", "t_end"):
+                if k in d:
+                    end = d[k]
+        return t, end
+
+    (t0, _), (t1, end) = times(probes[0]), times(probes[1])
+    if t0 is not None and t1 is not None:
+        if not t1 > t0:
+            return "hang"
+        if end is None or end <= t1:
+            return "slow"
+        rate = (t1 - t0) / max(1e-3, probes[1]["at"] - probes[0]["at"])
+        return "slow" if (end - t1) / rate < SLOW_FACTOR * timeout else "stall"
     s0 = [tuple(fr[:3]) for fr in probes[0]["stack"]]
     s1 = [tuple(fr[:3]) for fr in probes[1]["stack"]]
     return "timeout" if s0 != s1 or not s0 else "hang"
