@@ -193,3 +193,25 @@ def test_readme_python_snippet_runs_as_pasted(tmp_path):
         r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                            cwd=ROOT, timeout=300)
         assert r.returncode == 0, r.stderr
+
+
+def test_pulse_with_more_corners_than_a_run_could_step_on_is_refused(tmp_path):
+    # .tran 1u 1e308 with a 2 s PULSE period: main built the breakpoint list forever
+    deck = _deck(tmp_path, """pulse
+        V1 in 0 PULSE(0 1 0 1n 1n 1 2)
+        R1 in out 1k
+        C1 out 0 1u
+        .tran 1u 1e308
+        .end
+        """)
+    r = _cli(["run", str(deck)], timeout=60)
+    assert r.returncode == 1, r.stderr
+    assert "source V1: its PULSE has more than 1e308 corners" in r.stderr
+    # a period that fits (4e6 corners > the 2e6 limit -> refused; 2e5 -> runs)
+    from mechanet.solvers.waveforms import TooManyBreakpoints, breakpoints
+    from mechanet.netlist.circuit import Waveform
+
+    wf = Waveform("pulse", [0, 1, 0, 1e-9, 1e-9, 0.5e-6, 1e-6])
+    with pytest.raises(TooManyBreakpoints):
+        breakpoints(wf, 1.0)
+    assert abs(len(breakpoints(wf, 0.05)) - 4 * 50000) <= 2   # not refused

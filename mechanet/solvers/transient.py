@@ -25,7 +25,7 @@ from .compile import Kernels
 from .mna import System
 from .kernels_common import encode_waveforms
 from .kernels_common import sources as kernel_sources
-from .waveforms import breakpoints
+from .waveforms import TooManyBreakpoints, breakpoints
 
 
 def _quiet_fp(fn):
@@ -70,6 +70,7 @@ class _Sources:
     waveform routine the compiled kernels use)."""
 
     def __init__(self, system: System):
+        self.sources = list(system.sources)
         self.wfs = [s.waveform for s in system.sources]
         self.ns = len(self.wfs)
         self.enc = encode_waveforms(self.wfs)
@@ -89,8 +90,15 @@ class _Sources:
 
     def breakpoints(self, tstop: float) -> list[float]:
         pts: set[float] = set()
-        for wf in self.wfs:
-            pts.update(breakpoints(wf, tstop))
+        for src, wf in zip(self.sources, self.wfs):
+            try:
+                pts.update(breakpoints(wf, tstop))
+            except TooManyBreakpoints as e:
+                many = f"{e.count:.3g}" if np.isfinite(e.count) else "more than 1e308"
+                raise SimulationError(
+                    f"source {src.element}: its {wf.kind.upper()} has {many} corners "
+                    f"before tstop = {tstop:.6g} s, each one a step: the run could not end "
+                    f"(limit {e.limit:.3g}); shorten .tran or lengthen the period", 0.0)
         return sorted(pts)
 
 

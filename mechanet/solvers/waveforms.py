@@ -12,8 +12,19 @@ import numpy as np
 from ..netlist.circuit import TRI_ROUND, Waveform
 
 
-def breakpoints(wf: Waveform, tstop: float) -> list[float]:
-    """Times in (0, tstop] where the waveform or its derivative is discontinuous."""
+class TooManyBreakpoints(ValueError):
+    """A periodic waveform has more corners before tstop than a run could ever step on."""
+
+    def __init__(self, count: float, limit: int):
+        super().__init__(f"{count:.3g} corners before tstop (limit {limit:.3g})")
+        self.count = count
+        self.limit = limit
+
+
+def breakpoints(wf: Waveform, tstop: float, limit: int = 2_000_000) -> list[float]:
+    """Times in (0, tstop] where the waveform or its derivative is discontinuous.  A PULSE
+    with more than ``limit`` corners before tstop raises TooManyBreakpoints: the integrator
+    lands on every corner, so such a run could not end (``.tran 1u 1e308``)."""
     k, a = wf.kind, wf.args
     out: list[float] = []
     if k == "pulse":
@@ -23,6 +34,10 @@ def breakpoints(wf: Waveform, tstop: float) -> list[float]:
         pw = a[5] if len(a) > 5 else float("inf")
         per = a[6] if len(a) > 6 else float("inf")
         corners = [0.0, tr] + ([tr + pw, tr + pw + tf] if np.isfinite(pw) else [])
+        if np.isfinite(per) and per > 0 and tstop > td:
+            count = ((tstop - td) / per + 1) * len(corners)
+            if count > limit:
+                raise TooManyBreakpoints(count, limit)
         start = td
         while start <= tstop:
             out.extend(start + c for c in corners)
