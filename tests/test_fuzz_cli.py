@@ -29,6 +29,10 @@ def test_mutants_are_deterministic():
     assert len(set(a)) > 30
     fams = {mutate.make_mutant(corpus, SEED, k, "quick").family for k in range(200)}
     assert fams == set(mutate.FAMILIES["quick"])
+    for profile in ("quick", "full"):          # every mutator runs without error
+        for m in mutate.mutants(corpus, SEED + 1, 1000, profile):
+            assert m.argv is not None and m.files
+            assert all(not p.startswith(("/", "..")) for p in m.files)
 
 
 def test_runner_classifies(tmp_path):

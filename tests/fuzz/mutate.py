@@ -726,7 +726,7 @@ def argv_mutant(rng: random.Random, corpus: Corpus, profile: str):
 
     def put(opt, value, replace=True):
         """Set option ``opt`` to ``value`` (replacing its first occurrence)."""
-        if replace and opt in argv:
+        if replace and opt in argv[:-1]:
             argv[argv.index(opt) + 1] = value
         else:
             argv.extend([opt, value])
