@@ -118,7 +118,15 @@ def main(argv=None) -> int:
                 else ""
             print(f"[{len(done)}/{args.count} {el:.0f} s]{flag}", file=sys.stderr, flush=True)
 
-    results = r.run(selected(), on_result)
+    interrupted = None
+    try:
+        results = r.run(selected(), on_result)
+    except (Exception, KeyboardInterrupt) as e:  # noqa: BLE001 - report what was run
+        import traceback
+
+        traceback.print_exc()
+        interrupted = f"{type(e).__name__}: {e}"
+        results = done
     wall = time.time() - t0
     # the --debug traceback of every exit 3 (cheap: one more child each)
     debug: dict[str, runner.Outcome] = {}
@@ -131,6 +139,8 @@ def main(argv=None) -> int:
         if o.bad and out:
             infos.append(save_bad(out, o, mutants[o.name], debug.get(o.name)))
     print()
+    if interrupted:
+        print(f"INTERRUPTED after {len(results)} mutants: {interrupted}")
     print(f"seed {args.seed}, {len(results)} mutants, timeout {args.timeout:g} s, jobs "
           f"{args.jobs}: {wall:.0f} s wall ({wall / max(1, len(results)):.2f} s per mutant)")
     print(runner.format_table(results))
@@ -149,7 +159,7 @@ def main(argv=None) -> int:
     if out:
         summary = {"seed": args.seed, "count": len(results), "start": args.start,
                    "profile": args.profile, "timeout": args.timeout, "jobs": args.jobs,
-                   "wall_s": wall, "mechanet": r.mechanet_file, "src": str(corpus.root),
+                   "wall_s": wall, "mechanet": r.mechanet_file, "interrupted": interrupted, "src": str(corpus.root),
                    "table": runner.table(results),
                    "groups": [{"signature": s, "count": len(v), "mutants": [o.name for o in v]}
                               for s, v in grp],
@@ -160,7 +170,7 @@ def main(argv=None) -> int:
         (out / "table.txt").write_text(runner.format_table(results) + "\n")
         print(f"\nwrote {len(infos)} bad mutant(s) and summary.json to {out}")
     r.close()
-    return 0
+    return 1 if interrupted else 0
 
 
 if __name__ == "__main__":

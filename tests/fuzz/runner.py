@@ -467,6 +467,19 @@ class Runner:
         pending = iter(mutants)
         running: dict[int, dict] = {}
         results: list[Outcome] = []
+        try:
+            self._loop(pending, running, results, on_result, keep_bad_files)
+        finally:            # an error or ^C in the parent: no child is left behind
+            for pid in list(running):
+                _killpg(pid)
+                _kill(pid, signal.SIGKILL)
+                try:
+                    os.waitpid(pid, 0)
+                except ChildProcessError:
+                    pass
+        return results
+
+    def _loop(self, pending, running, results, on_result, keep_bad_files) -> None:
         exhausted = False
         while True:
             while not exhausted and len(running) < self.jobs:
@@ -500,7 +513,6 @@ class Runner:
                     on_result(o, st["m"])
             if not done_any:
                 time.sleep(0.01)
-        return results
 
     def close(self) -> None:
         if self._own_workdir:
