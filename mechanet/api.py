@@ -27,6 +27,7 @@ import numpy as np
 from .errors import InputError, Loc
 from .netlist import Circuit
 from .netlist.circuit import GROUND
+from .netlist.quoting import clip, q
 from .solvers import Model as _SolverModel
 from .solvers import Result
 from .solvers import structure
@@ -83,9 +84,9 @@ class Model(_SolverModel):
                         where = "" if kind == "tran" else \
                             f" of .{kind} (positions and angles are integrated in .tran only)"
                         raise InputError(
-                            f"the results{where} have no signal '{part}' for .print {probe}",
-                            self.circuit.probe_locs.get(probe),
-                            "known: " + ", ".join(sorted(skel.names)[:16]))
+                            f"the results{where} have no signal {q(part)} for .print "
+                            f"{clip(probe)}", self.circuit.probe_locs.get(probe),
+                            "known: " + ", ".join(clip(n) for n in sorted(skel.names)[:16]))
         if self.circuit.measures:
             check_signals(self.circuit.measures, self._skeleton("tran"))
 
