@@ -19,18 +19,21 @@ EXIT_OK, EXIT_SIM, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 def _parse_sets(items: list[str]) -> tuple[dict[str, float], dict[str, float]]:
     """--set name=value: top-level .param names, or runtime element parameters 'R1.r'."""
+    from .netlist.quoting import clip, q
+
     params, runtime = {}, {}
     for item in items or []:
         if "=" not in item:
-            raise InputError(f"--set expects name=value, got '{item}'")
+            raise InputError(f"--set expects name=value, got {q(item)}")
         name, val = item.split("=", 1)
         from .netlist.values import read_value
 
         try:
-            q = read_value(val.strip(), None, None, "param")
-            num = q.value if hasattr(q, "value") else float(q)
-        except InputError:
-            raise InputError(f"--set {name}: '{val}' is not a number")
+            qty = read_value(val.strip(), None, None, "param")
+            num = qty.value if hasattr(qty, "value") else float(qty)
+        except InputError as e:
+            # keep read_value's reason (a non-ASCII digit, a unit clash), not only "not a number"
+            raise InputError(f"--set {clip(name)}: {e.message}", hint=e.hint) from None
         (runtime if "." in name else params)[name.strip()] = float(num)
     return params, runtime
 
