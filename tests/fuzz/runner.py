@@ -24,8 +24,8 @@ Status of an outcome: ``ok`` (exit 0), ``sim`` (1), ``input`` (2), ``internal`` 
 ``timeout``, ``crash`` (killed by a signal), ``exitN`` (any other code).  Flags: ``traceback``
 ("Traceback (most recent call last)" in the output) and, for exit 2, ``located``: stderr has an
 ``error`` line starting with ``path:line:col:`` or, for a mutant of the command line only, the
-message names the offending option or value (``Mutant.blame``, texts of two characters or
-more) or is argparse's own refusal of an argument.
+message names the offending option or value (``Mutant.blame``; a one-character text only when
+quoted) or is argparse's own refusal of an argument.
 """
 from __future__ import annotations
 
@@ -450,7 +450,8 @@ class Runner:
             o.raised_at = where.read_text()
         if o.status == "input":
             o.located = bool(LOC_RE.search(stderr)) or (m.family == "argv" and (
-                any(len(b) >= 2 and b in stderr for b in m.blame)
+                any(b in stderr if len(b) >= 2 else b and f"'{b}'" in stderr
+                    for b in m.blame)
                 or bool(ARGPARSE_RE.search(stderr))))
         if not keep:
             shutil.rmtree(mdir, ignore_errors=True)
