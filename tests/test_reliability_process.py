@@ -110,22 +110,6 @@ def _alive(pid):
     return st is not None and st[0] != "Z"
 
 
-def _busy_worker(pid):
-    """The worker of the sweep ``pid`` still computing once the others are done: the only
-    worker left after the idle ones ended, else (if they stay, as a ProcessPoolExecutor's
-    do) the one that used the most CPU over a second."""
-    deadline = time.monotonic() + 5.0
-    while time.monotonic() < deadline:
-        ws = _workers(pid)
-        if len(ws) == 1:
-            return ws[0]
-        time.sleep(0.02)
-    ws = _workers(pid)
-    before = {p: (_stat(p) or (0, 0, 0))[2] for p in ws}
-    time.sleep(1.0)
-    return max(ws, key=lambda p: (_stat(p) or (0, 0, -1))[2] - before[p])
-
-
 def _wait(cond, timeout, what):
     deadline = time.monotonic() + timeout
     while True:
@@ -169,16 +153,24 @@ class _Sweep:
 
 # ----------------------------------------------------------------------------- worker faults
 
+def _kill_the_slow_points_worker(sw):
+    """Once the three short points are in the CSV, SIGKILL every worker of the sweep: the one
+    computing tend=0.1 (~2 s) and an idle one that may still be ending (its death costs no
+    point).  Returns the pids killed."""
+    _wait(lambda: sw.rows() >= 3 or sw.proc.poll() is not None, 120, "three rows")
+    assert sw.proc.poll() is None and sw.rows() == 3, "the slow point ended before the kill"
+    old = _workers(sw.proc.pid)
+    assert old
+    for w in old:
+        os.kill(w, signal.SIGKILL)
+    return old
+
+
 @linux_proc
 def test_point_whose_worker_is_killed_twice_is_failed_and_the_sweep_goes_on(tmp_path):
     sw = _Sweep(tmp_path, "1m,2m,3m,0.1")
     try:
-        # the three short points are done: the one worker still busy computes tend=0.1
-        _wait(lambda: sw.rows() >= 3 or sw.proc.poll() is not None, 120, "three rows")
-        assert sw.proc.poll() is None
-        busy = _busy_worker(sw.proc.pid)
-        old = _workers(sw.proc.pid)
-        os.kill(busy, signal.SIGKILL)
+        old = _kill_the_slow_points_worker(sw)
         # the point goes to a new worker: kill that one too
         new = _wait(lambda: [w for w in _workers(sw.proc.pid) if w not in old]
                     or sw.proc.poll() is not None, 60, "a new worker")
@@ -206,11 +198,9 @@ def test_point_whose_worker_is_killed_twice_is_failed_and_the_sweep_goes_on(tmp_
 
 @linux_proc
 def test_point_whose_worker_is_killed_once_is_computed_again(tmp_path):
-    sw = _Sweep(tmp_path, "1m,2m,3m,0.06")
+    sw = _Sweep(tmp_path, "1m,2m,3m,0.1")
     try:
-        _wait(lambda: sw.rows() >= 3 or sw.proc.poll() is not None, 120, "three rows")
-        assert sw.proc.poll() is None
-        os.kill(_busy_worker(sw.proc.pid), signal.SIGKILL)
+        _kill_the_slow_points_worker(sw)
         rc, err = sw.finish()
     finally:
         sw.close()
@@ -218,9 +208,9 @@ def test_point_whose_worker_is_killed_once_is_computed_again(tmp_path):
     head, rows = _rows(sw.out)
     by = {r[0]: dict(zip(head, r)) for r in rows}
     assert len(rows) == 4 and all(r["status"] == "ok" for r in by.values())
-    assert "earlier attempt died (signal 9, SIGKILL); computed again" in by["0.06"]["message"]
+    assert "earlier attempt died (signal 9, SIGKILL); computed again" in by["0.1"]["message"]
     # v(out) at 1 ms does not depend on how long the run goes on: the same number, bit for bit
-    assert by["0.06"]["vend [V]"] == by["0.002"]["vend [V]"] == by["0.003"]["vend [V]"]
+    assert by["0.1"]["vend [V]"] == by["0.002"]["vend [V]"] == by["0.003"]["vend [V]"]
 
 
 def test_workers_that_keep_dying_stop_the_sweep(tmp_path, monkeypatch):
