@@ -413,3 +413,42 @@ def test_spline_derivative_of_huge_values_is_scaled_not_an_overflow(case):
     big, info_big = differentiate(m.t, 1e160 * x, "spline", 0.02, 3)
     assert np.all(np.isfinite(big)) and info_big.knots == info.knots
     assert np.allclose(big, 1e160 * ref, rtol=1e-9, atol=1e-9 * 1e160 * np.max(np.abs(ref)))
+
+
+class _DyingProblem:
+    """A stand-in Problem whose fitness kills its worker process: once (a marker file
+    remembers it) or always."""
+
+    def __init__(self, marker: str, always: bool = False):
+        self.marker = marker
+        self.always = always
+
+    def fitness(self, x) -> float:
+        import os
+        import signal
+
+        if self.always or not os.path.exists(self.marker):
+            open(self.marker, "w").close()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return float(sum(x))
+
+
+def test_fit_worker_killed_once_is_evaluated_again_twice_is_a_failed_fit(tmp_path):
+    """A killed evaluator process broke the pool (BrokenProcessPool, exit 3 on main); now the
+    population is evaluated again in new workers, with a warning, and a second death is a
+    SimulationError (exit 1) that says how to resume."""
+    import warnings
+
+    from mechanet.errors import SimulationError, SimulationWarning
+    from mechanet.identify.parallel import Evaluator
+
+    X = np.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with Evaluator(_DyingProblem(str(tmp_path / "once")), jobs=2) as ev:
+            assert list(ev(X)) == [3.0, 7.0, 11.0]
+    assert any(isinstance(w.message, SimulationWarning) and "died" in str(w.message)
+               for w in caught)
+    with Evaluator(_DyingProblem(str(tmp_path / "always"), always=True), jobs=2) as ev:
+        with pytest.raises(SimulationError, match="died twice"):
+            ev(X)

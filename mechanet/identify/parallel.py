@@ -6,18 +6,25 @@ give the same numbers, bit for bit, and the optimiser's result does not depend o
 from __future__ import annotations
 
 import os
+import warnings
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Callable
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, SimulationError, SimulationWarning
 
 _problem = None
 
 
-def _init(problem) -> None:
+def _init(problem, parent_pid: int | None = None) -> None:
     global _problem
+    from ..procs import die_with_parent, worker_signals
+
+    # a killed `mechanet fit` must not leave its evaluators running
+    die_with_parent(parent_pid)
+    worker_signals()
     _problem = problem
 
 
@@ -54,8 +61,32 @@ class Evaluator:
                                       "ADDRESS', or drop --scheduler") from None
             self._remote = self._client.scatter(problem, broadcast=True)
         elif self.jobs > 1:
-            self._pool = ProcessPoolExecutor(max_workers=min(self.jobs, os.cpu_count() or 1),
-                                             initializer=_init, initargs=(problem,))
+            self._pool = self._new_pool()
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=min(self.jobs, os.cpu_count() or 1),
+                                   initializer=_init, initargs=(self.problem, os.getpid()))
+
+    def _pool_map(self, rows: list[tuple[float, ...]]) -> list[float]:
+        """The population on the local pool.  A worker that dies (killed, out of memory)
+        breaks the pool: it is rebuilt and the population evaluated again once (evaluations
+        are pure, so the numbers are the same); a second death ends the fit with a
+        SimulationError (exit 1), and rerunning the command resumes at the checkpoint."""
+        for attempt in (1, 2):
+            try:
+                return list(self._pool.map(_fitness_task, rows))
+            except BrokenProcessPool:
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = self._new_pool()
+                if attempt == 2:
+                    raise SimulationError(
+                        "fit: a worker process died twice while evaluating the population "
+                        "(killed, or out of memory); rerun the same command to resume from "
+                        "the last checkpoint") from None
+                warnings.warn(SimulationWarning(
+                    "fit: a worker process died; the population is evaluated again in new "
+                    "workers"), stacklevel=2)
+        raise AssertionError("unreachable")
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         X = np.atleast_2d(np.asarray(X, dtype=float))
@@ -65,7 +96,7 @@ class Evaluator:
                     for x in rows]
             vals = self._client.gather(futs)
         elif self._pool is not None:
-            vals = list(self._pool.map(_fitness_task, rows))
+            vals = self._pool_map(rows)
         else:
             vals = [self.problem.fitness(x) for x in rows]
         out = np.array(vals, dtype=float)
