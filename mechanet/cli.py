@@ -26,6 +26,9 @@ def _parse_sets(items: list[str]) -> tuple[dict[str, float], dict[str, float]]:
         if "=" not in item:
             raise InputError(f"--set expects name=value, got {q(item)}")
         name, val = item.split("=", 1)
+        if not name.strip():
+            raise InputError(f"--set {q(item)}: the name before '=' is empty",
+                             hint="write --set NAME=VALUE, e.g. --set rval=2k")
         from .netlist.values import read_value
 
         try:
@@ -92,6 +95,17 @@ def _share(text: str) -> float:
     return v
 
 
+def _fraction(text: str) -> float:
+    """A relative tolerance: a number in (0, 1)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not 0 < v < 1:
+        raise argparse.ArgumentTypeError(f"{text} must be in (0, 1)")
+    return v
+
+
 def _positive(kind, low=None):
     def conv(text):
         try:
@@ -105,14 +119,46 @@ def _positive(kind, low=None):
     return conv
 
 
+def _check_input_file(name: str) -> None:
+    """The netlist argument names a readable file (not nothing, not a directory)."""
+    from .netlist.quoting import qpath
+
+    if not name.strip():
+        raise InputError("the netlist argument is empty", hint="give a netlist file (.cir)")
+    p = Path(name)
+    if not p.exists():
+        raise InputError(f"no such file: {qpath(name)}")
+    if p.is_dir():
+        raise InputError(f"{qpath(name)} is a directory, not a netlist file",
+                         hint="give a netlist file (.cir)")
+
+
+# Options naming a file or directory to write, by argparse dest: an empty value is refused for
+# all of them (an empty -o would otherwise become the default name, or stdout, silently).
+_OUTPUT_OPTIONS = {"output": "-o", "plot": "--plot", "json": "--json", "report": "--report",
+                   "apply": "--apply"}
+
+
+def _output_arg(text: str | None, what: str = "-o") -> Path | None:
+    """An output option's value: None when not given; an empty one is refused (it would
+    silently become the default name)."""
+    if text is None:
+        return None
+    if not text.strip():
+        raise InputError(f"{what} '': empty file name",
+                         hint=f"leave {what} out for the default name, or give a file name")
+    return Path(text)
+
+
 def cmd_run(args) -> int:
     from .outputs import check_output, check_plot_path, retire
 
     # Where the results go is checked before the netlist is even parsed (and before sympy is
     # imported): a bad -o or --plot is refused at once (exit 2), not found after a long run.
     netlist = Path(args.file)
-    out = check_output(Path(args.output) if args.output else netlist.with_suffix(".csv"),
-                       "-o" if args.output else "the CSV (default -o)")
+    given = _output_arg(args.output)
+    out = check_output(given if given is not None else netlist.with_suffix(".csv"),
+                       "-o" if given is not None else "the CSV (default -o)")
     plot_base = check_plot_path(args.plot) if args.plot else None
     for what, target in (("-o", out), ("--plot", plot_base)):
         if target is not None and target.resolve() == netlist.resolve():
@@ -414,7 +460,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run period after period until two successive periods agree, keep "
                         "the last (tstop of .tran is the time limit); overrides .options "
                         "periodic=")
-    p.add_argument("--periodic-tol", type=_positive(float), metavar="TOL",
+    p.add_argument("--periodic-tol", type=_fraction, metavar="TOL",
                    help="relative tolerance between successive periods (default 1e-3)")
     p.add_argument("--periodic-max", type=_positive(int, 2), metavar="N",
                    help="most periods to run (default 50)")
@@ -515,8 +561,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         # SIGTERM unwinds like Ctrl-C: worker processes are stopped, partial outputs removed
         with sigterm_raises() if argv is None else contextlib.nullcontext():
-            if hasattr(args, "file") and not Path(args.file).exists():
-                raise InputError(f"no such file: {args.file}")
+            if hasattr(args, "file"):
+                _check_input_file(args.file)
+            for dest, flag in _OUTPUT_OPTIONS.items():
+                _output_arg(getattr(args, dest, None), flag)
             return args.func(args)
     except InputError as e:
         sys.stderr.write(str(e) + "\n")

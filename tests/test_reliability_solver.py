@@ -215,3 +215,35 @@ def test_pulse_with_more_corners_than_a_run_could_step_on_is_refused(tmp_path):
     with pytest.raises(TooManyBreakpoints):
         breakpoints(wf, 1.0)
     assert abs(len(breakpoints(wf, 0.05)) - 4 * 50000) <= 2   # not refused
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["run", "."], "'.' is a directory, not a netlist file"),
+    (["run", ""], "the netlist argument is empty"),
+    (["sweep", "", "--param", "rval=1k,2k"], "the netlist argument is empty"),
+    (["compare", ".", "--case", "x.toml"], "'.' is a directory, not a netlist file"),
+    (["run", "RC", "-o", ""], "-o '': empty file name"),
+    (["export-spice", "RC", "-o", ""], "-o '': empty file name"),
+    (["run", "RC", "--plot", ""], "--plot '': empty file name"),
+    (["run", "RC", "--set", "=1"], "--set '=1': the name before '=' is empty"),
+    (["run", "RC", "--periodic", "1m", "--periodic-tol", "1"],
+     "argument --periodic-tol: 1 must be in (0, 1)"),
+])
+def test_command_line_mistakes_found_by_the_fuzzer(argv, needle, capsys, tmp_path):
+    """Exit 3 (a directory or nothing as the netlist), silent defaults (-o '' wrote FILE.csv,
+    export-spice -o '' wrote to stdout) and messages that named no option, on main."""
+    rc = ROOT / "examples" / "rc_step.cir"
+    argv = [str(rc) if a == "RC" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err, err
+
+
+def test_sweep_without_tran_names_the_end_card(tmp_path, capsys):
+    deck = _deck(tmp_path, """no analysis
+        V1 in 0 1
+        R1 in 0 1k
+        .end
+        """)
+    assert main(["sweep", str(deck), "--param", "R1.r=1,2", "-o", str(tmp_path / "s.csv")]) == 2
+    assert f"{deck}:4:1: error: mechanet sweep runs the netlist's .tran" in capsys.readouterr().err

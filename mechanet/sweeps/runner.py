@@ -60,7 +60,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import InputError, SimulationError, SimulationWarning
+from ..errors import InputError, Loc, SimulationError, SimulationWarning
 from ..outputs import atomic_text, check_output
 from .grid import Grid, format_value
 
@@ -468,6 +468,7 @@ def validate(job: SweepJob, grid: Grid):
                       "element.param, e.g. R1.r")
     if not any(an.kind == "tran" for an in base.analyses):
         raise InputError("mechanet sweep runs the netlist's .tran analysis; it has none",
+                         base.end_loc or Loc(base.source, 1, 1),
                          hint="add e.g. '.tran 1u 1m' and .meas tran cards")
     first = next(iter(grid.points()))
     params0, _ = grid.split(first)
