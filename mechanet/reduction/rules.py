@@ -33,12 +33,13 @@ from __future__ import annotations
 
 import math
 import re
+import warnings
 from collections import deque
 from dataclasses import dataclass, field
 
 import sympy as sp
 
-from ..errors import InputError
+from ..errors import InputError, InputWarning
 from ..library.mechanical import TRANSDUCER_RATIO
 from ..netlist.circuit import GROUND, Circuit, Element
 
@@ -166,7 +167,17 @@ class _Reducer:
     def _split(self) -> None:
         """One-ports become Items (electrical analogs on mechanical nodes read mechanically);
         everything else is fixed."""
+        from ..solvers.structure import shorted_passive, shorted_text
+
         for el in self.c.elements.values():
+            node = shorted_passive(el)
+            if node is not None and el.name.lower() not in self.keep:
+                # both ends on one node: no motion across it, nothing to reflect or merge
+                # (and node 0 is in no rigid group's ratio table); it leaves the netlist
+                text = shorted_text(self.c, el, node)
+                warnings.warn(InputWarning(text + "; reduce drops it", el.loc), stacklevel=4)
+                self.steps.append(f"drop {el.name}: both terminals on one node")
+                continue
             if el.kind not in ONE_PORTS or el.name.lower() in self.keep:
                 self.fixed[el.name] = el
                 continue
@@ -293,8 +304,8 @@ class _Reducer:
         for it in list(self.items.values()):
             if not set(it.nodes) <= group | {GROUND}:
                 continue
-            q = sp.simplify(rel.get(it.nodes[0], 0) - rel.get(it.nodes[1], 0)) \
-                if it.nodes[0] != GROUND else -rel[it.nodes[1]]
+            # node 0 (never a group member) does not move: relative ratio 0
+            q = sp.simplify(rel.get(it.nodes[0], 0) - rel.get(it.nodes[1], 0))
             qn = self.num(q)
             if qn == 0:
                 self.steps.append(f"drop {it.name}: both its ends turn together (no motion)")

@@ -77,6 +77,30 @@ class _Printer(PythonCodePrinter):
     def _print_Integer(self, expr):
         return f"{int(expr)}.0"
 
+    # sympy's special values: the base printer writes bare ``nan``/``oo``-style names that the
+    # generated modules do not define (NameError at the first call).  numpy's constants are
+    # module globals numba reads as float64 constants, in the scalar and vector code alike.
+    # Complex infinity (zoo, sympy's 1/0) has no sign, so it becomes nan rather than an
+    # infinity of a made-up sign.
+    def _print_NaN(self, expr):
+        return "np.nan"
+
+    def _print_Infinity(self, expr):
+        return "np.inf"
+
+    def _print_NegativeInfinity(self, expr):
+        return "(-np.inf)"
+
+    def _print_ComplexInfinity(self, expr):
+        return "np.nan"
+
+    def _print_NumberSymbol(self, expr):
+        # E (printed as a bare ``e`` by the base class), EulerGamma, GoldenRatio, ...: only
+        # pi is imported by name in the header
+        return repr(float(expr))
+
+    _print_Exp1 = _print_NumberSymbol
+
     def _print_sign(self, expr):
         a = self._print(expr.args[0])
         return f"sign({a})"
@@ -86,8 +110,9 @@ class _Printer(PythonCodePrinter):
             f"np.abs({self._print(expr.args[0])})"
 
     def _print_Piecewise(self, expr):
-        # nested conditionals; np.where in the vectorised output code
-        out = "nan"
+        # nested conditionals; np.where in the vectorised output code; nan where no
+        # condition holds (numpy's, which the generated modules import)
+        out = "np.nan"
         for value, cond in reversed(expr.args):
             v, c = self._print(value), self._print(cond)
             if cond == sp.true:

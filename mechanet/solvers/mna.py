@@ -204,10 +204,30 @@ class Builder:
     def limexp(self, arg: sp.Expr) -> sp.Expr:
         return limexp(arg)
 
-    def expr(self, text: str) -> sp.Expr:
+    def expr(self, text) -> sp.Expr:
+        """A behavioural expression (text or parsed) as sympy.  One that sympy folds to an
+        infinity, nan or a non-real number (``1/0`` is ``zoo``, ``v(x)/0`` is ``zoo*v(x)``,
+        ``sqrt(-1)`` is ``I``) is refused here, where the element's location is known: it is
+        the same value at every time and state, so no simulation of it can mean anything."""
         from ..netlist.expr import to_sympy  # behavioural sources only
 
-        return to_sympy(text, _ExprResolver(self._a), self.el.loc)
+        resolver = _ExprResolver(self._a)
+        out = to_sympy(text, resolver, self.el.loc)
+        bad = _not_finite(out)
+        if bad:
+            from ..netlist.expr import parse_expr
+
+            # elements carry the canonical text (parameters substituted): its own tree gives
+            # the cause; columns in it would not match the netlist line, so none are named
+            tree = parse_expr(text, self.el.loc, behavioural=True) if isinstance(text, str) \
+                else text
+            cause = _culprit(tree, resolver, bad) or "it is the same value for every input"
+            raise InputError(
+                f"{self.el.name}: the expression {{{_clip_expr(tree.text)}}} is {bad} "
+                f"({cause})", self.el.loc,
+                "a behavioural expression must be finite and real for some values of its "
+                "inputs: check divisions, log() and sqrt() arguments")
+        return out
 
     def current_of(self, name: str) -> sp.Symbol:
         return self._a.current_ref(name.lower(), self.el)
@@ -254,6 +274,69 @@ class Builder:
 
     def output(self, name: str, expr, unit: str) -> None:
         self._a.outputs[f"{name}({self.el.name})".lower()] = (sp.sympify(expr), unit)
+
+
+_NONFINITE = (sp.zoo, sp.oo, -sp.oo, sp.nan)
+
+
+def _not_finite(e) -> str:
+    """'not finite' or 'not real' for an expression sympy has folded to an infinity, nan or a
+    non-real value (for every value of its symbols), else ''."""
+    e = sp.sympify(e)
+    if e.has(*_NONFINITE):
+        return "not finite"
+    # I appears only from a constant's square root/log of a negative number; a constant like
+    # (-8)**(1/3) has no I atom but is still known to be non-real
+    if e.has(sp.I) or (not e.free_symbols and e.is_real is False):
+        return "not real"
+    return ""
+
+
+def _clip_expr(text: str, most: int = 60) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= most else text[:most - 3] + "..."
+
+
+def _culprit(expr, resolver, bad: str) -> str | None:
+    """Why a parsed behavioural expression is not finite/real: the innermost operation whose
+    value already is (``division by zero``, ``log() of 0``), found by converting the subtrees
+    bottom-up (only on this error path)."""
+    from ..netlist.expr import Bin, Call, Expr, Unary, to_sympy
+
+    def children(n):
+        if isinstance(n, Bin):
+            return (n.a, n.b)
+        if isinstance(n, Call):
+            return n.args
+        if isinstance(n, Unary):
+            return (n.x,)
+        return ()
+
+    def conv(n):
+        return to_sympy(Expr(expr.text, expr.loc, n), resolver, expr.loc)
+
+    def find(n):
+        for c in children(n):
+            hit = find(c)
+            if hit is not None:
+                return hit
+        return n if _not_finite(conv(n)) else None
+
+    n = find(expr.tree)
+    if n is None:
+        return None
+    if isinstance(n, Bin) and n.op == "/":
+        if _not_finite(conv(n.b)) == "" and sp.sympify(conv(n.b)).is_zero:
+            return "division by zero"
+    if isinstance(n, Bin) and n.op in ("^", "**"):
+        if _not_finite(conv(n)) == "not real":
+            return "a negative number to a fractional power"
+        return "0 to a negative power"
+    if isinstance(n, Call) and all(not sp.sympify(conv(a)).free_symbols for a in n.args):
+        args = ", ".join(_clip_expr(sp.sstr(conv(a)), 20) for a in n.args)
+        what = "infinite or undefined" if _not_finite(conv(n)) == "not finite" else "not real"
+        return f"{n.func}({args}) is {what}"
+    return None
 
 
 class _ExprResolver:

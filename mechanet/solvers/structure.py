@@ -39,6 +39,10 @@ _PAIRS: dict[str, tuple[tuple[int, int], ...]] = {
     "lever": ((0, -1), (1, -1)), "screw": ((0, -1), (1, -1)), "rack": ((0, -1), (1, -1)),
     "pmsg": ((0, -1), (1, 4), (2, 4), (3, 4)),
     "pmsg_dq": ((0, -1),), "cogging": ((0, -1),),
+    # converters: current flows in -> gnd and gnd -> bus (bus -> gnd, gnd -> bat); the
+    # boost's ref and the Hall sensor's shaft are read only (signal inputs, no branch)
+    "boost": ((0, 3), (3, 1)), "boost_pwm": ((0, 3), (3, 1)), "charger": ((0, 2), (2, 1)),
+    "hall": ((1, 2),),
 }
 
 
@@ -89,6 +93,7 @@ def check(circuit: Circuit) -> None:
     terminals coincide, floating nodes and source loops/cutsets."""
     _check_something_to_simulate(circuit)
     _check_shorted_sources(circuit)
+    _warn_shorted_passives(circuit)
     g = nx.MultiGraph()
     g.add_node(GROUND)
     terminals: dict[str, list[tuple[Element, int]]] = {}
@@ -97,6 +102,16 @@ def check(circuit: Circuit) -> None:
             terminals.setdefault(node, []).append((el, k))
         for a, b in branches(el):
             g.add_edge(a, b, element=el)
+    # Nodes no branch reaches: every terminal on them is a signal input (the boost's ref, read
+    # as a voltage and drawing no current).  Nothing sets their value, unless one of the
+    # terminals is an ideal voltage output (it defines the node, as below).
+    signal_only = [n for n in terminals if n != GROUND and n not in g]
+    for node in signal_only:
+        terms = terminals[node]
+        if any(k in VOLTAGE_OUTPUTS.get(el.kind, ()) for el, k in terms):
+            continue
+        _signal_input_undriven(circuit, node, terms)
+    g.add_nodes_from(signal_only)   # g.degree(node) is an int for every named node
     # Single connections: a node touched by one terminal of one element, and no implicit
     # reference connection (mass, transducer housing) that would make it meaningful.
     for node, terms in terminals.items():
@@ -112,7 +127,9 @@ def check(circuit: Circuit) -> None:
             f"only to pin {k + 1} of {clip(el.name)}",
             el.loc, "connect the node to the rest of the circuit or remove the element")
     for comp in nx.connected_components(g):
-        if GROUND not in comp:
+        # a lone node without edges is a signal node defined by a voltage output (the others
+        # were refused above): no element to report and nothing floating through branches
+        if GROUND not in comp and g.subgraph(comp).number_of_edges():
             nodes = sorted(comp)
             els = sorted({d["element"].name for _, _, d in g.subgraph(comp).edges(data=True)})
             first = next(d["element"] for _, _, d in g.subgraph(comp).edges(data=True))
@@ -122,6 +139,34 @@ def check(circuit: Circuit) -> None:
                 "every part of a circuit needs a path to node 0 (ground, inertial frame)")
     _check_source_loops(circuit)
     _check_cutsets(circuit, g)
+
+
+def _port_name(el: Element, k: int) -> str:
+    from ..library import get
+
+    try:
+        return get(el.kind).ports[k].name
+    except (KeyError, IndexError, AttributeError):
+        return f"pin {k + 1}"
+
+
+def _signal_input_undriven(circuit: Circuit, node: str, terms) -> None:
+    """Refuse a node on which only signal inputs sit: its voltage appears in the readers'
+    equations but no equation sets it (the DAE would be singular, whatever the values)."""
+    names, ports = [], []
+    for el, k in terms:
+        if el.name not in names:
+            names.append(el.name)
+        if _port_name(el, k) not in ports:
+            ports.append(_port_name(el, k))
+    what = f"a signal port: {ports[0]}" if len(terms) == 1 else \
+        f"signal ports: {', '.join(ports)}"
+    first = terms[0][0]
+    raise StructuralError(
+        f"node '{clip(circuit.node_names.get(node, node))}' is only an input of "
+        f"{_few(names, 4)} ({what}): nothing sets its value", first.loc,
+        "drive the node with a source (e.g. Vref NODE 0 5) or connect it to a node that "
+        "has a value")
 
 
 def _check_something_to_simulate(circuit: Circuit) -> None:
@@ -162,6 +207,39 @@ def _check_shorted_sources(circuit: Circuit) -> None:
                     "reference); a source across one node makes the equations singular")
         raise StructuralError(f"{clip(el.name)}: both terminals of the {what} are on {where}",
                               el.loc, hint)
+
+
+# Two-terminal passives that, with both terminals on one node, carry no current and hold no
+# energy anything else can see: harmless, but almost always a typo in a node name.
+SHORTED_HARMLESS = {"resistor", "capacitor", "inductor", "damper", "spring", "coulomb",
+                    "diode", "sdiode", "clutch"}
+
+
+def shorted_passive(el: Element) -> str | None:
+    """The node both terminals of a harmless two-terminal passive are on, else None (also
+    used by ``mechanet reduce``, which drops such elements)."""
+    if el.kind in SHORTED_HARMLESS and len(el.nodes) == 2 and el.nodes[0] == el.nodes[1]:
+        return el.nodes[0]
+    return None
+
+
+def shorted_text(circuit: Circuit, el: Element, node: str) -> str:
+    where = "node 0" if node == GROUND else f"node '{clip(circuit.node_names.get(node, node))}'"
+    return f"{clip(el.name)}: both terminals on {where}: it does nothing"
+
+
+def _warn_shorted_passives(circuit: Circuit) -> None:
+    """Warn (with the element's location) about a passive whose two terminals are one node:
+    its equations are 0 = 0 for the rest of the circuit, so it is accepted (SPICE accepts
+    ``R1 0 0 1`` too) but said, since the intended node is probably misspelled."""
+    import warnings
+
+    from ..errors import InputWarning
+
+    for el in circuit.elements.values():
+        node = shorted_passive(el)
+        if node is not None:
+            warnings.warn(InputWarning(shorted_text(circuit, el, node), el.loc), stacklevel=3)
 
 
 def _check_source_loops(circuit: Circuit) -> None:
