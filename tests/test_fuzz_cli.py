@@ -35,8 +35,27 @@ def test_mutants_are_deterministic():
             assert all(not p.startswith(("/", "..")) for p in m.files)
 
 
+def _fresh(body: str, tmp_path: Path, timeout: float) -> None:
+    """Run ``body(tmp_path)`` of this module in a new interpreter: the runner forks, and a
+    pytest-xdist worker has threads (execnet's) whose locks a forked child can inherit held,
+    which showed as rare 'hangs' of mutants that take 1.6 s in a fresh process."""
+    import subprocess
+
+    here = str(Path(__file__).parent)
+    code = (f"import sys; sys.path.insert(0, {here!r}); import test_fuzz_cli as t; "
+            f"t.{body}(__import__('pathlib').Path({str(tmp_path)!r}))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=timeout)
+    if r.returncode != 0:
+        pytest.fail(r.stdout[-6000:] + r.stderr[-6000:], pytrace=False)
+
+
 def test_runner_classifies(tmp_path):
     """The harness itself: exit codes, a location, a traceback and a timeout are told apart."""
+    _fresh("_runner_classifies", tmp_path, 300)
+
+
+def _runner_classifies(tmp_path):
     corpus = mutate.Corpus()
     base = corpus.netlist_files("rc_step.cir")
     bad = dict(base)
@@ -66,6 +85,10 @@ def test_runner_classifies(tmp_path):
 
 
 def test_fuzz_cli_quick(tmp_path):
+    _fresh("_fuzz_cli_quick", tmp_path, 900)
+
+
+def _fuzz_cli_quick(tmp_path):
     corpus = mutate.Corpus()
     r = runner.Runner(timeout=TIMEOUT, jobs=1, workdir=tmp_path)
     warm = [(["check", "-q", t], corpus.netlist_files(t)) for t in mutate.QUICK_RUN_TARGETS]
@@ -90,4 +113,4 @@ def test_fuzz_cli_quick(tmp_path):
             lines.append(f"      cd <files> && {ms[ex.name].command_line()[:120]}")
         lines.append("reproduce: python benchmarks/bench_fuzz.py --profile quick --seed "
                      f"{SEED} --count {COUNT} --timeout {TIMEOUT:g} --out DIR")
-        pytest.fail("\n".join(lines), pytrace=False)
+        raise SystemExit("\n".join(lines))
