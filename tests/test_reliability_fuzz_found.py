@@ -149,3 +149,13 @@ def test_driven_signal_input_is_accepted(tmp_path, capsys):
     path = _deck(tmp_path, "b\nV1 p 0 10\nXbst p bus ref boost\nVr ref 0 8\nRb bus 0 10\n"
                            ".tran 1u 1m\n.end\n")
     assert main(["check", str(path)]) == 0
+
+
+def test_shorted_spring_row_without_unknowns_is_no_internal_error(tmp_path, capsys):
+    """A spring with both ends on one node leaves its node row a plain 0 (its two current
+    terms cancel): the structural-rank check read free_symbols of an int (fuzzer, exit 3)."""
+    path = _deck(tmp_path, "shorted spring\nXt a torque SIN(0 1 1)\nXj a inertia J=1\n"
+                           "Xk a a spring k=1\nXb a 0 damper b=1\n.tran 1m 1\n.end\n")
+    assert main(["check", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert f"{path}:4:1: warning: Xk: both terminals on node 'a': it does nothing" in err

@@ -311,7 +311,8 @@ def check_equations(system) -> None:
     g.add_nodes_from(rows)
     g.add_nodes_from(("c", c) for c in range(n))
     for r, expr in enumerate(system.f):
-        for sym in expr.free_symbols:
+        # a row can be a plain number (0 when a mutual term cancels): no unknown in it
+        for sym in getattr(expr, "free_symbols", ()):
             if sym in index:
                 g.add_edge(("r", r), ("c", index[sym]))
     for (r, c), coeff in system.M.todok().items():
