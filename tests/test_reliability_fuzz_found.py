@@ -50,11 +50,23 @@ def test_a_b_source_finite_for_some_inputs_still_runs(tmp_path, capsys):
     assert "error" not in capsys.readouterr().err
 
 
+def _exec_module(src: str) -> dict:
+    """Run generated kernel source as a module in a real file: with MECHANET_JIT on, the
+    header's @njit(cache=True) needs a file its cache can be located by (as the real kernel
+    modules are files in the disk cache)."""
+    import tempfile
+
+    path = Path(tempfile.mkdtemp(prefix="mechanet-kernel-test-")) / "k_test.py"
+    path.write_text(src)
+    ns: dict = {"__file__": str(path), "__name__": "k_test"}
+    exec(compile(src, str(path), "exec"), ns)
+    return ns
+
+
 def _scalar_fn(expr: sp.Expr, jit: bool = False):
     x = sp.Symbol("x")
     src = _HEADER_SCALAR + "def f(x):\n    return " + _Printer({x: "x[0]"}).doprint(expr) + "\n"
-    ns: dict = {}
-    exec(compile(src, "<kernel>", "exec"), ns)
+    ns = _exec_module(src)
     if jit:
         import numba
 
@@ -91,8 +103,7 @@ def test_vector_printer_constants():
     x = sp.Symbol("x")
     src = _HEADER_SCALAR + _HEADER_VECTOR + "def f(X):\n    return " + \
         _Printer({x: "X[0]"}, vector=True).doprint(x + sp.oo) + "\n"
-    ns: dict = {}
-    exec(compile(src, "<kernel>", "exec"), ns)
+    ns = _exec_module(src)
     assert np.all(ns["f"](np.array([[1.0, 2.0]])) == math.inf)
 
 

@@ -156,7 +156,8 @@ class _Sweep:
 def _kill_the_slow_points_worker(sw):
     """Once the three short points are in the CSV, SIGKILL every worker of the sweep: the one
     computing tend=0.1 (~2 s) and an idle one that may still be ending (its death costs no
-    point).  Returns the pids killed."""
+    point).  The slow point comes first in the grid, so it is being computed from the start
+    (a loaded machine cannot delay its dispatch past the kill).  Returns the pids killed."""
     _wait(lambda: sw.rows() >= 3 or sw.proc.poll() is not None, 120, "three rows")
     assert sw.proc.poll() is None and sw.rows() == 3, "the slow point ended before the kill"
     old = _workers(sw.proc.pid)
@@ -168,7 +169,7 @@ def _kill_the_slow_points_worker(sw):
 
 @linux_proc
 def test_point_whose_worker_is_killed_twice_is_failed_and_the_sweep_goes_on(tmp_path):
-    sw = _Sweep(tmp_path, "1m,2m,3m,0.1")
+    sw = _Sweep(tmp_path, "0.1,1m,2m,3m")
     try:
         old = _kill_the_slow_points_worker(sw)
         # the point goes to a new worker: kill that one too
@@ -192,13 +193,13 @@ def test_point_whose_worker_is_killed_twice_is_failed_and_the_sweep_goes_on(tmp_
     assert "the worker process computing tend=0.1 died (signal 9, SIGKILL); computing the " \
            "point again in a new worker" in err
     # a rerun does not compute the recorded failure again (it is in the CSV)
-    assert main(["sweep", str(sw.deck), "--param", "tend=1m,2m,3m,0.1", "-o", str(sw.out),
+    assert main(["sweep", str(sw.deck), "--param", "tend=0.1,1m,2m,3m", "-o", str(sw.out),
                  "--jobs", "1", "-q"]) == 1
 
 
 @linux_proc
 def test_point_whose_worker_is_killed_once_is_computed_again(tmp_path):
-    sw = _Sweep(tmp_path, "1m,2m,3m,0.1")
+    sw = _Sweep(tmp_path, "0.1,1m,2m,3m")
     try:
         _kill_the_slow_points_worker(sw)
         rc, err = sw.finish()
