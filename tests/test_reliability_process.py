@@ -132,7 +132,10 @@ class _Sweep:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "mechanet", "sweep", str(self.deck), "--param",
              f"tend={values}", "--jobs", str(jobs), "-o", str(self.out)],
-            stdout=subprocess.DEVNULL, stderr=self.log, start_new_session=True)
+            stdout=subprocess.DEVNULL, stderr=self.log, start_new_session=True,
+            # compiled kernels would make the slow point as quick as the short ones (an earlier
+            # test in this process may have left MECHANET_JIT=1: compile.kernels sets it)
+            env={**os.environ, "MECHANET_JIT": "0"})
 
     def rows(self):
         return self.out.read_text().count("\n") - 1 if self.out.exists() else -1
