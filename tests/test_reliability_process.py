@@ -42,16 +42,8 @@ C1 out 0 1u
 """
 
 # Static friction fs=10 N holds a 5 N push; at 15 N (between fs and fc = 20 N) no mode is
-# consistent and the run fails (SimulationError, exit 1).
-FRICTION = """friction
-.param f=5
-Xm  n mass m=1kg
-Xf  n force DC {f}
-Xc  n 0 coulomb fc=20 fs=10
-.tran 1m 0.1
-.meas tran vend FIND vel(n) AT=0.1
-.end
-"""
+# consistent and the run fails (SimulationError, exit 1): the deck of test_sweep.
+from test_sweep import FRICTION  # noqa: E402
 
 linux_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(),
                                 reason="finds worker processes through /proc (Linux)")

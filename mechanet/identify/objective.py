@@ -394,7 +394,8 @@ class Problem:
             kind = _drive_kind(case, d, el.kind)
             disp = d.derivative != "none" or el.kind in DERIVATIVE_KINDS
             drive_units.append((d.column, DRIVE_UNITS.get((el.kind, disp)), el.name))
-            # a placeholder table of the same kind: the model's structure, not its values
+            # a zero drive table of the same kind: building the model needs the structure, not
+            # the measured values (probes and units are checked without simulating)
             circuit.elements[el.name] = replace(
                 el, kind=kind, waveform=Waveform("table", (0.0,), t=np.array([0.0, tstop]),
                                                  y=np.zeros(2), origin=f"{case.path}",
@@ -405,12 +406,7 @@ class Problem:
             return   # not solvable at the start values: a candidate's problem, found when run
         names = signal_names(model)
         for s in case.signals:
-            probe = next((p.strip() for p in s.probe.split("|") if p.strip() in names), None)
-            if probe is None:
-                raise InputError(f"case {case.name}: probe '{s.probe}' (compared with column "
-                                 f"'{s.column}') is not a signal of {self.path}",
-                                 case.loc("compare", s.column, "probe"),
-                                 hint="known signals: " + ", ".join(names.names[:15]) + " ...")
+            probe = self._probe(case, s, names)
             check_unit(case.meas, s.column, names.unit(probe), f"probe {probe}")
         for column, unit, source in drive_units:
             if unit:
@@ -429,6 +425,18 @@ class Problem:
                     v = pad if fp.hi > 0 else -pad
                 out[fp.name] = v
         return out
+
+    def _probe(self, case, s, signals) -> str:
+        """The probe of compared signal ``s`` that ``signals`` (a Result or the names a model
+        will return) has: ``a|b`` lists alternatives, the first one present is used (one case
+        file serves the three-phase netlist, v(a), and the rotor-frame one, va(Xh.Xgen))."""
+        probe = next((p.strip() for p in s.probe.split("|") if p.strip() in signals), None)
+        if probe is None:
+            raise InputError(f"case {case.name}: probe '{s.probe}' (compared with column "
+                             f"'{s.column}') is not a signal of {self.path}",
+                             case.loc("compare", s.column, "probe"),
+                             hint="known signals: " + ", ".join(signals.names[:15]) + " ...")
+        return probe
 
     def _model(self, circuit):
         from ..solvers import Model
@@ -489,14 +497,7 @@ class Problem:
         res = model.tran(tstop, uic=True, times=ts)
         measured, simulated, roles, probes, units = {}, {}, {}, {}, {}
         for s in case.signals:
-            # "a|b": alternatives, the first one this netlist has (one case file serves the
-            # three-phase netlist, v(a), and the rotor-frame one, va(Xh.Xgen))
-            probe = next((p.strip() for p in s.probe.split("|") if p.strip() in res), None)
-            if probe is None:
-                raise InputError(f"case {case.name}: probe '{s.probe}' (compared with column "
-                                 f"'{s.column}') is not a signal of {self.path}",
-                                 case.loc("compare", s.column, "probe"),
-                                 hint="known signals: " + ", ".join(res.names[:15]) + " ...")
+            probe = self._probe(case, s, res)
             measured[s.column] = case.meas.columns[s.column][keep]
             simulated[s.column] = np.asarray(res[probe], dtype=float)
             roles[s.column], probes[s.column] = s.role, probe
